@@ -1,0 +1,1 @@
+"""Arm kinematic models."""

@@ -1,0 +1,134 @@
+"""The grasp-centric world model (paper Section II-A, Table I, Fig. 6).
+
+A :class:`WorldModel` is one snapshot: the robot root, the objects considered (the
+ordered ones, or all), their neighbour relations with minimum push vectors (MPV),
+grasp nodes for feasible grasps (with the chain of intermediate poses for wall and
+edge grasps) and, beyond the paper, every rejected candidate with its reason.
+Positions are in the ``bin`` frame (m); the robot node carries ``T_robot_bin``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from service.domain.geometry import Pose6D
+
+NeighbourKind = Literal["object", "wall", "table"]
+RejectReason = Literal[
+    "unreachable",
+    "path_blocked",
+    "path_unreachable",
+    "interaction_region_blocked",
+    "no_constraint",
+    "too_large",
+    "not_on_table",
+]
+
+
+@dataclass(frozen=True)
+class RobotNode:
+    name: str
+    capability_map: str  # hash of the capability map the grasps were checked against
+    T_robot_bin: tuple[float, ...]  # row-major (4, 4)
+
+
+@dataclass(frozen=True)
+class ObjectNode:
+    id: str
+    type: str
+    shape: str
+    x: float
+    y: float
+    z: float
+    yaw: float
+    fragility: float
+    vision_score: float
+    support: str  # "floor" or a table id
+    ordered: bool
+
+
+@dataclass(frozen=True)
+class ConstraintNode:
+    """An environmental constraint usable for grasping: a wall or a table edge."""
+
+    id: str  # wall constraint id, or "<table id>:<side>" for an edge
+    kind: Literal["wall", "edge"]
+    side: str
+    table_id: str | None = None
+
+
+@dataclass(frozen=True)
+class Neighbour:
+    """A neighbour that hinders a grasp of ``object_id``.
+
+    ``mpv`` is the minimum push vector (m, bin frame) that takes the neighbour out of
+    the interaction region; ``magnitude`` its length. ``grasp_id`` is None for the
+    object's top-grasp HIR neighbourhood (the paper's neighbour nodes), else the grasp
+    whose own interaction region this neighbour hinders.
+    """
+
+    object_id: str
+    neighbour_id: str
+    kind: NeighbourKind
+    mpv_x: float
+    mpv_y: float
+    magnitude: float
+    grasp_id: str | None = None
+
+
+@dataclass(frozen=True)
+class PoseNode:
+    """An intermediate pose on the way to a constraint (every 5 cm by default)."""
+
+    id: str
+    grasp_id: str
+    index: int
+    pose: Pose6D  # TCP pose, bin frame
+    reachability_index: float
+    capability_index: float
+
+
+@dataclass(frozen=True)
+class GraspNode:
+    """A feasible grasp (Table I): poses in the bin frame, raw (unnormalised) scores."""
+
+    id: str
+    object_id: str
+    grasp_type: Literal["top", "wall", "edge"]
+    constraint_id: str | None
+    grasp_pose: Pose6D
+    pregrasp_pose: Pose6D
+    fragility: float
+    vision_score: float
+    capability_index: float
+    mpv_magnitude: float  # total: neighbourhood MPV (+ distance to the constraint)
+    neighbourhood_mpv: float
+    constraint_distance: float
+    path: tuple[PoseNode, ...] = ()
+
+
+@dataclass(frozen=True)
+class RejectedCandidate:
+    object_id: str
+    grasp_type: str
+    reason: RejectReason
+    blocking: tuple[str, ...] = ()
+    constraint_id: str | None = None
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class WorldModel:
+    id: str
+    created_at: float  # unix time, s
+    scene_name: str
+    order: tuple[str, ...]
+    robot: RobotNode
+    objects: tuple[ObjectNode, ...]
+    constraints: tuple[ConstraintNode, ...]
+    neighbours: tuple[Neighbour, ...]
+    grasps: tuple[GraspNode, ...]
+    rejected: tuple[RejectedCandidate, ...]
+    hir_length: float = 0.13
+    extras: dict = field(default_factory=dict)

@@ -1,0 +1,53 @@
+"""Build the simulated cell's ground truth from a resolved scene."""
+
+from __future__ import annotations
+
+from hardware_adapters.sim.world import PerceptionError, SimBody, SimTable, SimWorld
+from service.domain.scene import ResolvedScene
+
+#: Plain RGB colour per catalog type for the simulated camera; others get grey.
+TYPE_COLOURS: dict[str, tuple[int, int, int]] = {
+    "apple": (200, 30, 35),
+    "orange": (245, 140, 20),
+    "lemon": (240, 220, 40),
+    "mango": (235, 175, 45),
+    "banana": (250, 235, 90),
+    "cucumber": (40, 130, 50),
+    "ticket": (235, 235, 230),
+    "book": (40, 70, 160),
+}
+
+
+def sim_world_from_scene(resolved: ResolvedScene) -> SimWorld:
+    """A fresh :class:`SimWorld` whose true state is the scene (bin frame)."""
+    s = resolved.scene
+    tables = [SimTable(t.id, t.x, t.y, t.yaw, t.size) for t in resolved.tables]
+    bodies = {
+        o.id: SimBody(
+            id=o.id,
+            type=o.type,
+            shape=o.entry.shape,
+            dimensions=o.entry.dimensions,
+            mass=o.entry.mass,
+            max_force=o.entry.max_force,
+            fragility=o.entry.fragility,
+            x=o.x,
+            y=o.y,
+            z=o.z,
+            yaw=o.yaw,
+            colour=TYPE_COLOURS.get(o.type, (170, 170, 170)),
+        )
+        for o in resolved.objects
+    }
+    errors = {}
+    if s.sim is not None:
+        for ov in s.sim.perception_overrides:
+            errors[ov.object_id] = PerceptionError(ov.object_id, tuple(ov.offset), ov.vision_score)
+    return SimWorld(
+        inner_size=s.bin.inner_size,
+        wall_thickness=s.bin.wall_thickness,
+        T_robot_bin=resolved.T_robot_bin.copy(),
+        tables=tables,
+        bodies=bodies,
+        perception_errors=errors,
+    )

@@ -1,0 +1,67 @@
+"""Planner parameters, with the values used throughout as defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class StiffnessThresholds:
+    """Category boundaries of the stiffness decision tree (paper Section II-C).
+
+    uncertainty from the vision score v: low if v >= vision_low_uncertainty,
+    high if v < vision_high_uncertainty, medium between.
+    fragility f (catalog, 0..1): low if f < fragility_medium, high if f >= fragility_high.
+    clutter from r = neighbourhood MPV / HIR length: low if r < clutter_medium,
+    high if r >= clutter_high.
+    """
+
+    vision_low_uncertainty: float = 0.8
+    vision_high_uncertainty: float = 0.6
+    fragility_medium: float = 0.35
+    fragility_high: float = 0.65
+    clutter_medium: float = 0.1
+    clutter_high: float = 0.25
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Geometric and scoring parameters of the world-model builder and the ranking.
+
+    Attributes:
+        path_step: spacing of intermediate poses toward a constraint (m), 5 cm in the paper.
+        obstacle_margin: an object hinders a grasp only if its top is this much above
+            the support the fingers descend to (m); flat things (a ticket) do not.
+        top_max_tilt: largest tilt of a top grasp's approach from straight down (rad).
+        wall_tilt: tilt of the wall grasp's approach toward the wall (rad).
+        wall_contact_gap: the object ends this far from the wall after the slide (m).
+        wall_region_depth: depth of the arm/hand interaction region on the open side
+            of a wall grasp (m); None uses the HIR length.
+        edge_overhang: share of the object's extent across the edge that overhangs
+            after the slide.
+        edge_pitch: downward pitch of the edge grasp's approach, which points across the edge (rad).
+        edge_max_tilt: tolerance around the edge grasp's approach when checking reachability (rad).
+        mpv_epsilon: clearance prior added to every MPV magnitude before normalising
+            (m): keeps Algorithm 1's division finite and makes a zero-MPV grasp
+            outrank an otherwise equal one with a larger MPV.
+        collision_tolerance: overlap (m) below which two footprints are not in contact.
+    """
+
+    path_step: float = 0.05
+    obstacle_margin: float = 0.005
+    top_max_tilt: float = math.radians(40.0)
+    wall_tilt: float = math.radians(20.0)
+    wall_contact_gap: float = 0.0
+    wall_region_depth: float | None = None
+    edge_overhang: float = 0.4
+    edge_pitch: float = math.radians(45.0)
+    edge_max_tilt: float = math.radians(30.0)
+    mpv_epsilon: float = 0.01
+    collision_tolerance: float = 0.001
+    stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
+    finger_fill_threshold: float = 0.8
+    finger_mpv_fraction: float = 0.9
+
+
+DEFAULT_CONFIG = PlannerConfig()

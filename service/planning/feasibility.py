@@ -1,0 +1,328 @@
+"""Grasp feasibility: top grasps and grasps that exploit a wall or a table edge.
+
+Paper Section II-A and Fig. 5. Every check returns either a :class:`Candidate` (the
+data of a grasp node) or a :class:`Rejection` with one reason and the blockers.
+All geometry is in the bin frame (m, rad); capability-map queries are made in the
+robot frame through ``T_robot_bin``.
+
+Grasps:
+- top: TCP at the object's centre, thumb-to-fingers axis across the minor axis, the
+  approach within ``top_max_tilt`` of straight down (the most vertical reachable
+  direction is taken); the grasp and the pregrasp (``hand.pregrasp_height`` back
+  along the approach) must be reachable; the object's width must fit the aperture.
+- wall: the hand presses on the object and slides it along the wall's normal until it
+  touches the wall; then grasps it with the fingers on the wall side and the approach
+  tilted toward the wall by ``wall_tilt``. Feasible when the swept path is free, the
+  arm/hand interaction region on the open side of the final position is free, and
+  every intermediate pose (every ``path_step``) and the final grasp are reachable.
+- edge: the object lies on a table and is slid across the named edge until
+  ``edge_overhang`` of it overhangs; the thumb then goes under the overhang and the
+  fingers on top; the hand reaches over the edge from the table's side, its approach
+  pointing across the edge and pitched down by ``edge_pitch``. Feasible under the
+  same three conditions; the interaction region is the space beyond the edge that
+  the hand needs (overhang + a finger width deep).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from service.domain.footprint import rectangle, swept_hull
+from service.domain.geometry import Pose6D
+from service.domain.hand import HandModel
+from service.domain.scene import PlacedObject, Table, Wall
+from service.planning.config import PlannerConfig
+from service.planning.neighbours import Hit, Obstacles
+from service.planning.poses import DOWN, CapabilityLike, planar_axis, tcp_pose, tilted
+
+UP = -DOWN
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A feasible grasp before it gets an id (see :class:`service.domain.world.GraspNode`)."""
+
+    object_id: str
+    grasp_type: str
+    constraint_id: str | None
+    grasp_pose: Pose6D
+    pregrasp_pose: Pose6D
+    capability_index: float
+    neighbourhood: tuple[Hit, ...]
+    constraint_distance: float
+    path: tuple[tuple[Pose6D, float, float], ...] = ()  # (pose, reachability, capability)
+
+    @property
+    def neighbourhood_mpv(self) -> float:
+        return float(sum(h.magnitude for h in self.neighbourhood))
+
+    @property
+    def mpv_magnitude(self) -> float:
+        return self.constraint_distance + self.neighbourhood_mpv
+
+
+@dataclass(frozen=True)
+class Rejection:
+    object_id: str
+    grasp_type: str
+    reason: str
+    blocking: tuple[str, ...] = ()
+    constraint_id: str | None = None
+    detail: str = ""
+
+
+@dataclass
+class Reach:
+    """Capability-map access in the bin frame for one scene."""
+
+    cmap: CapabilityLike
+    T_robot_bin: np.ndarray
+    _dirs_bin: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        R = self.T_robot_bin[:3, :3]
+        self._R = R
+        self._t = self.T_robot_bin[:3, 3]
+        self._dirs_bin = self.cmap.directions @ R  # rows: R^T d
+
+    def to_robot(self, p_bin: np.ndarray) -> np.ndarray:
+        return p_bin @ self._R.T + self._t
+
+    def best(
+        self,
+        positions: np.ndarray,
+        preferred: np.ndarray,
+        max_angle: float,
+        back_off: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Most-preferred reachable approach at each position.
+
+        Args:
+            positions: (N, 3) TCP positions, bin frame.
+            preferred: (3,) or (N, 3) preferred approach directions, bin frame.
+            max_angle: largest angle from ``preferred`` (rad).
+            back_off: when given, the pose ``back_off`` m back along the approach
+                (the pregrasp) must be reachable too.
+
+        Returns:
+            found (N,) bool, approach (N, 3) bin frame, reachability index (N,),
+            capability index (N,).
+        """
+        positions = np.atleast_2d(positions)
+        n = len(positions)
+        P = self.to_robot(positions)
+        inside = self.cmap.contains(P)
+        found = np.zeros(n, bool)
+        approach = np.tile(DOWN, (n, 1))
+        reach = np.zeros(n)
+        cap = np.zeros(n)
+        if not inside.any():
+            return found, approach, reach, cap
+        idx = np.nonzero(inside)[0]
+        pref = np.broadcast_to(preferred, (n, 3))[idx]
+        mask = self.cmap.reachable_directions(P[idx])  # (k, D)
+        cos = pref @ self._dirs_bin.T  # (k, D)
+        mask &= cos >= math.cos(max_angle) - 1e-9
+        if back_off is not None and mask.any():
+            ki, di = np.nonzero(mask)
+            back = positions[idx][ki] - back_off * self._dirs_bin[di]
+            back_r = self.to_robot(back)
+            ok = self.cmap.contains(back_r)
+            sub = np.nonzero(ok)[0]
+            okr = np.zeros(len(ki), bool)
+            if len(sub):
+                okr[sub] = self.cmap.query(back_r[sub], self.cmap.directions[di[sub]]).reachable
+            mask[ki, di] = okr
+        score = np.where(mask, cos, -np.inf)
+        best = score.argmax(axis=1)
+        has = np.isfinite(score[np.arange(len(idx)), best])
+        found[idx] = has
+        approach[idx[has]] = self._dirs_bin[best[has]]
+        res = self.cmap.query(P[idx], self.cmap.directions[best])
+        reach[idx] = res.reachability_index
+        cap[idx] = res.capability_index
+        return found, approach, reach, cap
+
+
+def top_candidates(
+    objects: list[PlacedObject],
+    neighbourhoods: dict[str, tuple[Hit, ...]],
+    reach: Reach,
+    hand: HandModel,
+    config: PlannerConfig,
+) -> list[Candidate | Rejection]:
+    """Top grasps of ``objects``, all reachability queries in one batch."""
+    out: list[Candidate | Rejection] = []
+    fits = [o for o in objects if o.entry.width <= hand.max_aperture]
+    for o in objects:
+        if o.entry.width > hand.max_aperture:
+            out.append(
+                Rejection(o.id, "top", "too_large", detail=f"width {o.entry.width:.3f} m > aperture {hand.max_aperture:.3f} m")
+            )
+    if not fits:
+        return out
+    positions = np.array([[o.x, o.y, o.z] for o in fits])
+    found, approach, _, cap = reach.best(positions, DOWN, config.top_max_tilt, back_off=hand.pregrasp_height)
+    for i, o in enumerate(fits):
+        if not found[i]:
+            out.append(Rejection(o.id, "top", "unreachable", detail="no reachable approach for grasp and pregrasp"))
+            continue
+        a = approach[i]
+        x_hint = planar_axis(o.yaw + 0.5 * math.pi)
+        grasp = tcp_pose(positions[i], a, x_hint)
+        pregrasp = tcp_pose(positions[i] - hand.pregrasp_height * a, a, x_hint)
+        out.append(Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0))
+    return out
+
+
+def _path_distances(travel: float, step: float) -> np.ndarray:
+    """Distances (m) of the intermediate poses along a slide, the last one = travel."""
+    if travel <= 1e-6:
+        return np.array([0.0])
+    k = max(1, math.ceil(travel / step - 1e-9))
+    return np.minimum(np.arange(1, k + 1) * step, travel)
+
+
+def _slide(
+    obj: PlacedObject,
+    direction: np.ndarray,
+    travel: float,
+    obstacles: Obstacles,
+    exclude: set[str],
+) -> list[Hit]:
+    delta = direction * travel
+    swept = swept_hull(obj.footprint, delta) if travel > 1e-6 else obj.footprint
+    return obstacles.hits(swept, support_height=obj.support_height, exclude=exclude)
+
+
+def _path_poses(
+    obj: PlacedObject, direction: np.ndarray, distances: np.ndarray, reach: Reach, config: PlannerConfig
+) -> tuple[np.ndarray, list[tuple[Pose6D, float, float]]]:
+    top = obj.z + 0.5 * obj.entry.height
+    pts = np.array([[obj.x + direction[0] * s, obj.y + direction[1] * s, top] for s in distances])
+    found, approach, r, c = reach.best(pts, DOWN, config.top_max_tilt)
+    x_hint = np.array([direction[0], direction[1], 0.0])
+    poses = [(tcp_pose(pts[i], approach[i], x_hint), float(r[i]), float(c[i])) for i in range(len(pts))]
+    return found, poses
+
+
+def wall_candidate(
+    obj: PlacedObject,
+    wall: Wall,
+    constraint_id: str,
+    obstacles: Obstacles,
+    reach: Reach,
+    hand: HandModel,
+    config: PlannerConfig,
+) -> Candidate | Rejection:
+    """Wall grasp of ``obj`` against ``wall`` (listed as constraint ``constraint_id``)."""
+    n = wall.inward
+    u = -n
+    gap = float(max(0.0, ((obj.footprint - wall.point) @ n).min()))
+    travel = max(0.0, gap - config.wall_contact_gap)
+    exclude = {obj.id, wall.id}
+    blockers = _slide(obj, u, travel, obstacles, exclude)
+    if blockers:
+        return Rejection(obj.id, "wall", "path_blocked", tuple(h.id for h in blockers), constraint_id)
+
+    final = obj.footprint + u * travel
+    t = np.array([-n[1], n[0]])
+    pn, pt = final @ n, final @ t
+    depth = config.wall_region_depth or hand.hir_length
+    t_lo, t_hi = pt.min(), pt.max()
+    if t_hi - t_lo < hand.hir_width:
+        mid = 0.5 * (t_lo + t_hi)
+        t_lo, t_hi = mid - 0.5 * hand.hir_width, mid + 0.5 * hand.hir_width
+    n0 = pn.max()
+    centre = (n0 + 0.5 * depth) * n + 0.5 * (t_lo + t_hi) * t
+    region = rectangle(centre[0], centre[1], math.atan2(n[1], n[0]), depth, t_hi - t_lo)
+    blockers = obstacles.hits(region, support_height=obj.support_height, exclude=exclude)
+    if blockers:
+        return Rejection(obj.id, "wall", "interaction_region_blocked", tuple(h.id for h in blockers), constraint_id)
+
+    distances = _path_distances(travel, config.path_step)
+    found, path = _path_poses(obj, u, distances, reach, config)
+    if not found.all():
+        k = int(np.argmin(found))
+        return Rejection(obj.id, "wall", "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
+
+    fx, fy = obj.x + u[0] * travel, obj.y + u[1] * travel
+    u3 = np.array([u[0], u[1], 0.0])
+    a = tilted(DOWN, u3, config.wall_tilt)
+    g_found, g_app, _, g_cap = reach.best(np.array([[fx, fy, obj.z]]), a, config.edge_max_tilt, back_off=hand.pregrasp_height)
+    if not g_found[0]:
+        return Rejection(obj.id, "wall", "unreachable", (), constraint_id, detail="final wall grasp unreachable")
+    a = g_app[0]
+    grasp = tcp_pose(np.array([fx, fy, obj.z]), a, u3)
+    pregrasp = tcp_pose(np.array([fx, fy, obj.z]) - hand.pregrasp_height * a, a, u3)
+    hir = rectangle(fx, fy, math.atan2(u[1], u[0]), hand.hir_length, hand.hir_width)
+    neighbourhood = tuple(obstacles.hits(hir, support_height=obj.support_height, exclude=exclude))
+    caps = [c for _, _, c in path] + [float(g_cap[0])]
+    poses = tuple(path) if travel > 1e-6 else ()
+    return Candidate(
+        obj.id, "wall", constraint_id, grasp, pregrasp, float(np.mean(caps)), neighbourhood, travel, poses
+    )
+
+
+def edge_candidate(
+    obj: PlacedObject,
+    table: Table,
+    side: str,
+    constraint_id: str,
+    obstacles: Obstacles,
+    reach: Reach,
+    hand: HandModel,
+    config: PlannerConfig,
+) -> Candidate | Rejection:
+    """Edge grasp of ``obj`` lying on ``table``, slid across its ``side`` edge."""
+    if obj.support != table.id:
+        return Rejection(obj.id, "edge", "not_on_table", (), constraint_id, detail=f"{obj.id} does not lie on {table.id}")
+    mid, ne, te = table.edge_line(side)  # type: ignore[arg-type]
+    proj = obj.footprint @ ne
+    extent = float(proj.max() - proj.min())
+    gap = float(mid @ ne - proj.max())
+    overhang = config.edge_overhang * extent
+    travel = max(0.0, gap + overhang)
+    along = float((np.array([obj.x, obj.y]) - mid) @ te)
+    if abs(along) > 0.5 * table.edge_length(side):  # type: ignore[arg-type]
+        return Rejection(obj.id, "edge", "no_constraint", (), constraint_id, detail="not in front of the edge")
+    exclude = {obj.id, table.id}
+    blockers = _slide(obj, ne, travel, obstacles, exclude)
+    if blockers:
+        return Rejection(obj.id, "edge", "path_blocked", tuple(h.id for h in blockers), constraint_id)
+
+    final = obj.footprint + ne * travel
+    pt = final @ te
+    width = float(pt.max() - pt.min()) + 2 * hand.finger_width
+    depth = overhang + hand.finger_width
+    e0 = float(mid @ ne)
+    centre = (e0 + 0.5 * depth) * ne + 0.5 * (pt.max() + pt.min()) * te
+    region = rectangle(centre[0], centre[1], math.atan2(ne[1], ne[0]), depth, width)
+    blockers = obstacles.hits(region, support_height=0.0, exclude=exclude)
+    if blockers:
+        return Rejection(obj.id, "edge", "interaction_region_blocked", tuple(h.id for h in blockers), constraint_id)
+
+    distances = _path_distances(travel, config.path_step)
+    found, path = _path_poses(obj, ne, distances, reach, config)
+    if not found.all():
+        k = int(np.argmin(found))
+        return Rejection(obj.id, "edge", "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
+
+    fc = np.array([obj.x, obj.y]) + ne * travel
+    g = np.array([*(fc + ne * (0.5 * extent - 0.5 * overhang)), obj.z])
+    n3 = np.array([ne[0], ne[1], 0.0])
+    a = tilted(n3, DOWN, config.edge_pitch)
+    g_found, g_app, _, g_cap = reach.best(g[None], a, config.edge_max_tilt, back_off=hand.pregrasp_height)
+    if not g_found[0]:
+        return Rejection(obj.id, "edge", "unreachable", (), constraint_id, detail="final edge grasp unreachable")
+    a = g_app[0]
+    grasp = tcp_pose(g, a, UP)
+    pregrasp = tcp_pose(g - hand.pregrasp_height * a, a, UP)
+    hir = rectangle(g[0], g[1], math.atan2(ne[1], ne[0]), hand.hir_length, hand.hir_width)
+    neighbourhood = tuple(obstacles.hits(hir, support_height=obj.support_height, exclude=exclude))
+    caps = [c for _, _, c in path] + [float(g_cap[0])]
+    poses = tuple(path) if travel > 1e-6 else ()
+    return Candidate(obj.id, "edge", constraint_id, grasp, pregrasp, float(np.mean(caps)), neighbourhood, travel, poses)

@@ -1,0 +1,108 @@
+"""Neighbours and minimum push vectors (paper Section II-A, Fig. 3).
+
+A region (the hand interaction region of a grasp, a swept slide path, an arm/hand
+interaction region) is a convex polygon in the bin frame. Its neighbours are the
+obstacles it overlaps: other objects standing higher than the support the fingers
+descend to, tables (for objects on the floor) and the four bin walls. The minimum
+push vector (MPV) of a neighbour is the smallest translation that takes it out of
+the region (separating-axis theorem); for a wall it is the depth to which the region
+enters the wall, pointing out of the bin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from service.domain.footprint import bounding_radius, edge_normals, half_plane_depth, penetration, rectangle
+from service.domain.scene import PlacedObject, ResolvedScene
+
+
+@dataclass(frozen=True)
+class Hit:
+    """One neighbour of a region: ``mpv`` (2,) m in the bin frame, ``magnitude`` m."""
+
+    id: str
+    kind: str  # "object" | "wall" | "table"
+    mpv: np.ndarray
+    magnitude: float
+
+
+class Obstacles:
+    """The obstacles of a scene, indexed for fast region queries.
+
+    Built once per scene; :meth:`hits` is called for every region the planner checks.
+    """
+
+    def __init__(self, scene: ResolvedScene, *, margin: float = 0.005, tolerance: float = 0.001) -> None:
+        self.scene = scene
+        self.margin = margin
+        self.tolerance = tolerance
+        objs = scene.objects
+        self._objects = objs
+        self._polys = [o.footprint for o in objs]
+        self._normals = [edge_normals(p) for p in self._polys]
+        self._table_normals = {t.id: edge_normals(t.polygon) for t in scene.tables}
+        centres = [bounding_radius(p) for p in self._polys]
+        self._centres = np.array([c for c, _ in centres]).reshape(-1, 2)
+        self._radii = np.array([r for _, r in centres])
+        self._tops = np.array([o.z + 0.5 * o.entry.height for o in objs])
+        self._ids = [o.id for o in objs]
+
+    def hits(
+        self,
+        region: np.ndarray,
+        *,
+        support_height: float = 0.0,
+        exclude: frozenset[str] | set[str] = frozenset(),
+        walls: bool = True,
+        tables: bool = True,
+        objects: bool = True,
+    ) -> list[Hit]:
+        """Obstacles overlapping ``region`` (N, 2) for fingers that reach down to ``support_height``.
+
+        Args:
+            region: convex polygon, bin frame, m.
+            support_height: height (m above the bin floor) the hand descends to;
+                objects whose top is not ``margin`` above it are no obstacle.
+            exclude: ids to ignore (the object itself, the exploited constraint's wall).
+        """
+        out: list[Hit] = []
+        rn = edge_normals(region)
+        if objects and len(self._objects):
+            c, r = bounding_radius(region)
+            d = np.linalg.norm(self._centres - c, axis=1)
+            near = np.nonzero((d < r + self._radii) & (self._tops > support_height + self.margin))[0]
+            for i in near:
+                oid = self._ids[i]
+                if oid in exclude:
+                    continue
+                depth, direction = penetration(region, self._polys[i], rn, self._normals[i])
+                if depth > self.tolerance:
+                    out.append(Hit(oid, "object", depth * direction, depth))
+        if tables:
+            for t in self.scene.tables:
+                if t.id in exclude or t.height <= support_height + self.margin:
+                    continue
+                depth, direction = penetration(region, t.polygon, rn, self._table_normals[t.id])
+                if depth > self.tolerance:
+                    out.append(Hit(t.id, "table", depth * direction, depth))
+        if walls:
+            for w in self.scene.walls:
+                if w.id in exclude:
+                    continue
+                depth = half_plane_depth(region, w.point, w.inward)
+                if depth > self.tolerance:
+                    out.append(Hit(w.id, "wall", -depth * w.inward, depth))
+        return out
+
+
+def top_hir(obj: PlacedObject, hir_length: float, hir_width: float, yaw: float | None = None) -> np.ndarray:
+    """(4, 2) hand interaction region of a top grasp: length across the minor axis.
+
+    ``yaw`` is the direction of the thumb-to-fingers axis (rad, bin frame); by default
+    the object's minor axis (its yaw + pi/2).
+    """
+    axis = obj.yaw + 0.5 * np.pi if yaw is None else yaw
+    return rectangle(obj.x, obj.y, axis, hir_length, hir_width)

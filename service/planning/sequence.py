@@ -1,0 +1,94 @@
+"""The grasp sequence planner (paper Section II-B, Algorithm 1).
+
+Each grasp node carries three raw scores: capability index, vision score and MPV
+magnitude (m). Each is normalised by its maximum over all grasp nodes, and
+``score = capability * vision / mpv`` (geometric aggregation, equal weights).
+
+Zero MPVs: a grasp with nothing in the way has MPV 0, which would divide by zero.
+Every MPV gets a clearance prior ``epsilon`` (m, default 0.01) added before
+normalisation: ``mpv_n = (mpv + eps) / max(mpv + eps)``. So all-zero MPVs give
+``mpv_n = 1`` for every node (ranking by capability and vision alone), a zero-MPV node
+always outranks an otherwise equal node with a larger MPV, and no output is ever inf
+or NaN. A maximum capability or vision of 0 normalises to 0 (never a division by 0).
+
+Ablations (paper Fig. 15): ``capability`` ranks by the normalised capability index
+alone, ``neighborhood`` by ``1 / mpv_n`` alone. Ties are broken by smaller MPV, then
+by higher capability, then by grasp id, so the order is deterministic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+Ranking = Literal["overall", "capability", "neighborhood"]
+RANKINGS: tuple[Ranking, ...] = ("overall", "capability", "neighborhood")
+
+
+@dataclass(frozen=True)
+class RankedGrasp:
+    grasp_id: str
+    rank: int
+    score: float
+    capability: float  # raw values
+    vision: float
+    mpv: float
+    capability_norm: float
+    vision_norm: float
+    mpv_norm: float
+
+
+def _get(g: Any, key: str) -> float:
+    v = g[key] if isinstance(g, Mapping) else getattr(g, key)
+    return float(v)
+
+
+def _gid(g: Any) -> str:
+    return str(g["id"] if isinstance(g, Mapping) else g.id)
+
+
+def _safe_norm(values: np.ndarray) -> np.ndarray:
+    m = values.max() if len(values) else 0.0
+    return values / m if m > 0 else np.zeros_like(values)
+
+
+def rank_grasps(grasps: Sequence[Any], ranking: Ranking = "overall", *, epsilon: float = 0.01) -> list[RankedGrasp]:
+    """Sort grasp nodes best first (Algorithm 1).
+
+    Args:
+        grasps: grasp nodes (mappings or objects) with ``id``, ``capability_index``,
+            ``vision_score`` and ``mpv_magnitude`` (m).
+        ranking: ``overall`` (Algorithm 1), or the ablations ``capability`` and ``neighborhood``.
+        epsilon: clearance prior (m) added to every MPV, > 0.
+    """
+    if ranking not in RANKINGS:
+        raise ValueError(f"ranking must be one of {', '.join(RANKINGS)}, got {ranking!r}")
+    if not epsilon > 0:
+        raise ValueError("epsilon must be > 0")
+    if not grasps:
+        return []
+    cap = np.array([_get(g, "capability_index") for g in grasps])
+    vis = np.array([_get(g, "vision_score") for g in grasps])
+    mpv = np.array([_get(g, "mpv_magnitude") for g in grasps])
+    for name, arr in (("capability_index", cap), ("vision_score", vis), ("mpv_magnitude", mpv)):
+        if not np.isfinite(arr).all() or (arr < 0).any():
+            raise ValueError(f"{name} must be finite and >= 0")
+    cap_n, vis_n = _safe_norm(cap), _safe_norm(vis)
+    mpv_e = mpv + epsilon
+    mpv_n = mpv_e / mpv_e.max()
+    if ranking == "overall":
+        score = cap_n * vis_n / mpv_n
+    elif ranking == "capability":
+        score = cap_n
+    else:
+        score = 1.0 / mpv_n
+    ids = [_gid(g) for g in grasps]
+    order = sorted(range(len(grasps)), key=lambda i: (-score[i], mpv[i], -cap[i], ids[i]))
+    return [
+        RankedGrasp(ids[i], r + 1, float(score[i]), float(cap[i]), float(vis[i]), float(mpv[i]),
+                    float(cap_n[i]), float(vis_n[i]), float(mpv_n[i]))
+        for r, i in enumerate(order)
+    ]

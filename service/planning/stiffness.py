@@ -1,0 +1,95 @@
+"""The finger stiffness decision tree (paper Section II-C, Fig. 7).
+
+Three factors, each low / medium / high:
+- uncertainty of the object's position, from the vision score,
+- fragility, from the catalog,
+- clutter, from the grasp node's neighbourhood MPV relative to the HIR length.
+
+The tree is written out as data: :data:`STIFFNESS_TABLE` maps every one of the 27
+(uncertainty, fragility, clutter) cases to a level. Its rules:
+1. high uncertainty never gives high stiffness, and with low clutter gives low;
+2. a highly fragile object never gets high stiffness;
+3. with low or medium uncertainty and high clutter the stiffness is high or medium by
+   fragility, so the fingers can pierce between objects;
+4. high comes only from low uncertainty, low fragility and high clutter;
+5. low uncertainty, medium fragility and high clutter give medium;
+6. otherwise the tree favours compliance: low, except medium for a sturdy (low
+   fragility) object in medium clutter with a well-known position, and medium for high
+   uncertainty in high clutter unless the object is highly fragile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from service.domain.hand import HandModel, StiffnessLevel
+from service.planning.config import StiffnessThresholds
+
+Level = StiffnessLevel
+L, M, H = "low", "medium", "high"
+
+#: (uncertainty, fragility, clutter) -> stiffness level, all 27 cases.
+STIFFNESS_TABLE: dict[tuple[Level, Level, Level], Level] = {
+    # uncertainty low
+    (L, L, L): L, (L, L, M): M, (L, L, H): H,
+    (L, M, L): L, (L, M, M): L, (L, M, H): M,
+    (L, H, L): L, (L, H, M): L, (L, H, H): M,
+    # uncertainty medium
+    (M, L, L): L, (M, L, M): L, (M, L, H): M,
+    (M, M, L): L, (M, M, M): L, (M, M, H): M,
+    (M, H, L): L, (M, H, M): L, (M, H, H): M,
+    # uncertainty high
+    (H, L, L): L, (H, L, M): L, (H, L, H): M,
+    (H, M, L): L, (H, M, M): L, (H, M, H): M,
+    (H, H, L): L, (H, H, M): L, (H, H, H): L,
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class StiffnessDecision:
+    level: Level
+    value: float
+    uncertainty: Level
+    fragility: Level
+    clutter: Level
+
+    def to_dict(self) -> dict:
+        return {
+            "level": self.level,
+            "value": self.value,
+            "factors": {"uncertainty": self.uncertainty, "fragility": self.fragility, "clutter": self.clutter},
+        }
+
+
+def uncertainty_level(vision_score: float, t: StiffnessThresholds) -> Level:
+    if vision_score >= t.vision_low_uncertainty:
+        return L
+    return H if vision_score < t.vision_high_uncertainty else M
+
+
+def fragility_level(fragility: float, t: StiffnessThresholds) -> Level:
+    if fragility >= t.fragility_high:
+        return H
+    return M if fragility >= t.fragility_medium else L
+
+
+def clutter_level(neighbourhood_mpv: float, hir_length: float, t: StiffnessThresholds) -> Level:
+    r = neighbourhood_mpv / hir_length
+    if r >= t.clutter_high:
+        return H
+    return M if r >= t.clutter_medium else L
+
+
+def decide_stiffness(
+    vision_score: float,
+    fragility: float,
+    neighbourhood_mpv: float,
+    hand: HandModel,
+    thresholds: StiffnessThresholds = StiffnessThresholds(),
+) -> StiffnessDecision:
+    """Stiffness level and the hand's setting for one grasp node."""
+    u = uncertainty_level(vision_score, thresholds)
+    f = fragility_level(fragility, thresholds)
+    c = clutter_level(neighbourhood_mpv, hand.hir_length, thresholds)
+    level = STIFFNESS_TABLE[(u, f, c)]
+    return StiffnessDecision(level, hand.stiffness_value(level), u, f, c)

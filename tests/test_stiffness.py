@@ -1,0 +1,83 @@
+"""The stiffness decision tree: all 27 cases written out, and the rules of Section II-C."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from service.domain.hand import DEFAULT_HAND, HandModel
+from service.planning.config import StiffnessThresholds
+from service.planning.stiffness import STIFFNESS_TABLE, decide_stiffness
+
+LEVELS = ("low", "medium", "high")
+
+# (uncertainty, fragility, clutter) -> expected level, independent of the table's layout.
+EXPECTED = [
+    ("low", "low", "low", "low"), ("low", "low", "medium", "medium"), ("low", "low", "high", "high"),
+    ("low", "medium", "low", "low"), ("low", "medium", "medium", "low"), ("low", "medium", "high", "medium"),
+    ("low", "high", "low", "low"), ("low", "high", "medium", "low"), ("low", "high", "high", "medium"),
+    ("medium", "low", "low", "low"), ("medium", "low", "medium", "low"), ("medium", "low", "high", "medium"),
+    ("medium", "medium", "low", "low"), ("medium", "medium", "medium", "low"), ("medium", "medium", "high", "medium"),
+    ("medium", "high", "low", "low"), ("medium", "high", "medium", "low"), ("medium", "high", "high", "medium"),
+    ("high", "low", "low", "low"), ("high", "low", "medium", "low"), ("high", "low", "high", "medium"),
+    ("high", "medium", "low", "low"), ("high", "medium", "medium", "low"), ("high", "medium", "high", "medium"),
+    ("high", "high", "low", "low"), ("high", "high", "medium", "low"), ("high", "high", "high", "low"),
+]  # fmt: skip
+
+T = StiffnessThresholds()
+# representative raw inputs for each category
+VISION = {"low": 0.95, "medium": 0.7, "high": 0.4}  # uncertainty category -> vision score
+FRAGILITY = {"low": 0.1, "medium": 0.5, "high": 0.9}
+CLUTTER = {"low": 0.0, "medium": 0.02, "high": 0.05}  # neighbourhood MPV, m (HIR length 0.13)
+
+
+def test_table_covers_all_27_cases():
+    assert set(STIFFNESS_TABLE) == set(itertools.product(LEVELS, repeat=3))
+
+
+@pytest.mark.parametrize("u,f,c,expected", EXPECTED)
+def test_case(u, f, c, expected):
+    d = decide_stiffness(VISION[u], FRAGILITY[f], CLUTTER[c], DEFAULT_HAND, T)
+    assert (d.uncertainty, d.fragility, d.clutter) == (u, f, c)
+    assert d.level == expected
+    assert d.value == DEFAULT_HAND.stiffness_values[expected]
+
+
+@pytest.mark.parametrize("u,f,c", list(itertools.product(LEVELS, repeat=3)))
+def test_rules_of_section_2c(u, f, c):
+    level = STIFFNESS_TABLE[(u, f, c)]
+    if u == "high":
+        assert level != "high"
+        if c == "low":
+            assert level == "low"
+    if f == "high":
+        assert level != "high"
+    if u in ("low", "medium") and c == "high":
+        assert level in ("high", "medium")
+    if level == "high":
+        assert (u, f, c) == ("low", "low", "high")
+    if (u, f, c) == ("low", "medium", "high"):
+        assert level == "medium"
+
+
+def test_compliance_is_favoured():
+    levels = list(STIFFNESS_TABLE.values())
+    assert levels.count("low") > levels.count("medium") > levels.count("high") == 1
+
+
+def test_thresholds_are_configurable_and_values_follow_the_hand():
+    hand = HandModel(stiffness_values={"low": 0.1, "medium": 0.4, "high": 0.7})
+    strict = StiffnessThresholds(vision_low_uncertainty=0.99)
+    d = decide_stiffness(0.95, 0.1, 0.05, hand, strict)
+    assert d.uncertainty == "medium" and d.level == "medium" and d.value == 0.4
+    assert decide_stiffness(0.95, 0.1, 0.05, hand, T).value == 0.7
+
+
+def test_category_boundaries():
+    assert decide_stiffness(T.vision_low_uncertainty, 0.1, 0.0, DEFAULT_HAND).uncertainty == "low"
+    assert decide_stiffness(T.vision_high_uncertainty - 1e-6, 0.1, 0.0, DEFAULT_HAND).uncertainty == "high"
+    assert decide_stiffness(0.9, T.fragility_high, 0.0, DEFAULT_HAND).fragility == "high"
+    hir = DEFAULT_HAND.hir_length
+    assert decide_stiffness(0.9, 0.1, T.clutter_high * hir, DEFAULT_HAND).clutter == "high"
+    assert decide_stiffness(0.9, 0.1, T.clutter_high * hir * 0.999, DEFAULT_HAND).clutter == "medium"

@@ -61,7 +61,12 @@ def bounding_radius(poly: np.ndarray) -> tuple[np.ndarray, float]:
     return c, float(np.sqrt(((poly - c) ** 2).sum(axis=1).max()))
 
 
-def penetration(region: np.ndarray, other: np.ndarray) -> tuple[float, np.ndarray]:
+def penetration(
+    region: np.ndarray,
+    other: np.ndarray,
+    region_normals: np.ndarray | None = None,
+    other_normals: np.ndarray | None = None,
+) -> tuple[float, np.ndarray]:
     """Minimum push vector of ``other`` out of ``region`` (separating-axis theorem).
 
     Both are convex polygons (N, 2) and (M, 2). Returns ``(depth, direction)``: the

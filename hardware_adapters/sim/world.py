@@ -82,3 +82,38 @@ class SimWorld:
         self.perception_errors.pop(body_id, None)
         self.delivered.append(body)
         return body
+
+
+def world_to_dict(world: SimWorld) -> dict:
+    """JSON-ready state of a world (bodies, tables, staged errors, delivered items)."""
+    from dataclasses import asdict
+
+    return {
+        "inner_size": list(world.inner_size),
+        "wall_thickness": world.wall_thickness,
+        "T_robot_bin": np.asarray(world.T_robot_bin).tolist(),
+        "tables": [asdict(t) for t in world.tables],
+        "bodies": [asdict(b) for b in world.bodies.values()],
+        "perception_errors": [asdict(e) for e in world.perception_errors.values()],
+        "delivered": [asdict(b) for b in world.delivered],
+    }
+
+
+def world_from_dict(data: dict) -> SimWorld:
+    """Inverse of :func:`world_to_dict`."""
+
+    def body(d: dict) -> SimBody:
+        return SimBody(**{**d, "dimensions": tuple(d["dimensions"]), "colour": tuple(d["colour"])})
+
+    return SimWorld(
+        inner_size=tuple(data["inner_size"]),
+        wall_thickness=float(data["wall_thickness"]),
+        T_robot_bin=np.array(data["T_robot_bin"], float),
+        tables=[SimTable(**{**t, "size": tuple(t["size"]), "colour": tuple(t["colour"])}) for t in data["tables"]],
+        bodies={b["id"]: body(b) for b in data["bodies"]},
+        perception_errors={
+            e["object_id"]: PerceptionError(e["object_id"], tuple(e["offset"]), e["vision_score"])
+            for e in data["perception_errors"]
+        },
+        delivered=[body(b) for b in data["delivered"]],
+    )

@@ -1,0 +1,159 @@
+"""The cell: camera, arm, hand and detector of one picking station, and the fixed
+parts of its layout (bin, walls and edges usable as constraints).
+
+:func:`build_sim_cell` assembles the simulated backend around a ground-truth
+:class:`~hardware_adapters.sim.world.SimWorld`; adapters are built by name through
+:mod:`hardware_adapters.registry`, so a real arm, hand or camera is a new adapter
+module and a different name in the configuration.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from service.domain.geometry import Pose6D
+from service.domain.scene import BinSpec, ResolvedScene, load_scene
+
+
+@dataclass
+class Cell:
+    """One picking station. ``world`` is the simulated ground truth (None on hardware)."""
+
+    backend: str
+    bin: BinSpec
+    constraints: tuple
+    T_robot_bin: np.ndarray
+    camera: Any
+    arm: Any
+    hand: Any
+    detector: Any
+    executor: Any
+    world: Any = None
+    scene_name: str = ""
+    state_file: Path | None = None
+    seed: int = 0
+    last_frame: Any = None
+    last_perception: Any = None
+    _attempts: int = field(default=0, repr=False)
+
+    @property
+    def spec(self):
+        from service.perception import CellSpec
+
+        return CellSpec(bin=self.bin, constraints=self.constraints)
+
+    # ------------------------------------------------------------------ execution
+    def execute(self, entry: dict, stiffness: float):
+        """Execute one ranked plan entry (bin-frame poses) with the given stiffness setting."""
+        from hardware_adapters.sim.executor import GraspCommand
+
+        fp = entry.get("finger_plan") or {}
+        command = GraspCommand(
+            object_id_hint=entry["object_id"],
+            grasp_type=entry["grasp_type"],
+            T_bin_grasp=Pose6D(**entry["grasp_pose"]).matrix(),
+            T_bin_pregrasp=Pose6D(**entry["pregrasp_pose"]).matrix(),
+            path=[Pose6D(**p).matrix() for p in entry.get("path", [])],
+            stiffness=stiffness,
+            rotation=0.0,  # the finger plan's rotation is already in the grasp pose
+            opening_deg=float(fp.get("opening", 0.0) or 0.0),
+        )
+        self._attempts += 1
+        outcome = self.executor.execute(command)
+        self.save_state()
+        return outcome
+
+    def recover(self) -> None:
+        """Bring the hand and arm back to a known state after a fault."""
+        try:
+            self.hand.open_fingers()
+        except Exception:  # noqa: BLE001 - recovery is best effort; the next attempt reports
+            pass
+
+    # ------------------------------------------------------------------ state
+    def info(self) -> dict:
+        q = np.asarray(self.arm.joint_state(), float)
+        T = np.asarray(self.arm.tcp_pose(), float)
+        g = self.hand.geometry
+        out = {
+            "backend": self.backend,
+            "scene": self.scene_name,
+            "bin": self.bin.model_dump(mode="json"),
+            "constraints": [c.model_dump(mode="json") for c in self.constraints],
+            "T_robot_bin": np.asarray(self.T_robot_bin).tolist(),
+            "robot": {"joints": q.tolist(), "tcp": Pose6D.from_matrix(T).to_dict()},
+            "hand": {"stiffness": float(self.hand.stiffness), "stiffness_range": list(self.hand.stiffness_range),
+                     "finger_width": g.finger_width, "thumb_to_fingers": g.thumb_to_fingers,
+                     "finger_spacing": g.finger_spacing, "max_aperture": g.max_aperture},
+        }
+        if self.world is not None:
+            out["objects_in_bin"] = len(self.world.bodies)
+            out["delivered"] = [b.id for b in self.world.delivered]
+        return out
+
+    def save_state(self) -> None:
+        """Persist the simulated ground truth so a restarted service finds the bin as it was."""
+        if self.world is None or self.state_file is None:
+            return
+        from hardware_adapters.sim.world import world_to_dict
+
+        tmp = self.state_file.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"scene": self.scene_name, "world": world_to_dict(self.world)}))
+        tmp.replace(self.state_file)
+
+    def load_scene(self, doc: Any, catalog: dict) -> dict:
+        """Replace the simulated ground truth by a scene document (validated first)."""
+        if self.world is None:
+            from service.errors import ConflictError
+
+            raise ConflictError("the cell is not simulated: its bin cannot be replaced")
+        scene = load_scene(doc, catalog)
+        from service.simulation import sim_world_from_scene
+
+        world = sim_world_from_scene(scene)
+        self._swap_world(world, scene)
+        self.save_state()
+        return self.info()
+
+    def _swap_world(self, world: Any, scene: ResolvedScene) -> None:
+        self.world = world
+        self.bin = scene.scene.bin
+        self.constraints = scene.scene.constraints
+        self.T_robot_bin = scene.T_robot_bin
+        self.scene_name = scene.name
+        for adapter in (self.camera, self.arm, self.hand, self.executor):
+            if hasattr(adapter, "world"):
+                adapter.world = world
+        self.last_frame = None
+
+    def plan_current(self, runtime: Any, *, order: list[str] | None = None, ranking: str = "overall") -> dict:
+        """Capture, perceive and plan what is in the cell now."""
+        from service.domain.geometry import invert
+        from service.domain.scene import resolve_scene
+        from service.pipeline import DepthView
+
+        frame = self.camera.capture()
+        self.last_frame = frame
+        catalog = runtime.catalog()
+        result = self.detector.detect(frame, self.spec, catalog)
+        self.last_perception = result
+        scene = resolve_scene(result.scene.model_copy(update={"name": self.scene_name or "cell"}), catalog)
+        view = DepthView(frame.depth, frame.intrinsics, invert(self.T_robot_bin) @ frame.T_robot_camera, result.bin_fill)
+        plan = runtime.planner.plan(scene, order=order, ranking=ranking, depth=view)  # type: ignore[arg-type]
+        plan["perceived"] = [
+            {"id": o.id, "type": o.type, "pose": {"x": o.x, "y": o.y, "z": o.z, "yaw": o.yaw}, "vision_score": o.vision_score}
+            for o in scene.objects
+        ]
+        return plan
+
+    def close(self) -> None:
+        for adapter in (self.camera, self.arm, self.hand):
+            try:
+                adapter.close()
+            except Exception:  # noqa: BLE001
+                pass

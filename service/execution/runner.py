@@ -1,0 +1,251 @@
+"""The order state machine (paper Section III, last paragraph).
+
+::
+
+    order received ─► capture ─► perceive ─► plan (world model of the ordered items,
+        sequence, stiffness, finger positions when triggered) ─► execute the best
+        grasp ─► deliver ─► repeat
+                 ▲                                   │ failure
+                 └───────────── capture again ◄──────┘
+
+The order ends when every item is delivered, or when no item is left that can still
+be tried: an item is failed after ``max_attempts`` (3) failed attempts, or when the
+planner finds no feasible grasp for the remaining items (no option left). A damaged
+item is not retried. Adapter faults (camera error, unreachable pose, motion error,
+hand timeout) are recorded and handled here, never raised: a camera that keeps failing
+ends the order with a reason, an arm or hand fault counts as a failed attempt.
+
+:class:`OrderRunner` works on an order document (:mod:`service.execution.orders`) and
+reports every transition to a :class:`Recorder`; it does not know about threads,
+queues or HTTP.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from hardware_adapters.errors import AdapterError, CameraError
+from service.domain.hand import STIFFNESS_LEVELS
+from service.execution.cell import Cell
+from service.execution.orders import FINISHED
+from service.pipeline import DepthView, Planner
+from service.planning.sequence import Ranking
+
+
+class Recorder(Protocol):
+    """Where the runner reports: the order service persists, an evaluation just counts."""
+
+    def event(self, order: dict, kind: str, data: dict) -> None: ...
+
+    def attempt(self, order: dict, attempt: dict) -> None: ...
+
+    def save(self, order: dict) -> None: ...
+
+
+class NullRecorder:
+    """A recorder that keeps nothing (evaluation episodes)."""
+
+    def event(self, order: dict, kind: str, data: dict) -> None:
+        pass
+
+    def attempt(self, order: dict, attempt: dict) -> None:
+        pass
+
+    def save(self, order: dict) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class RunnerConfig:
+    """Parameters of the loop.
+
+    Attributes:
+        max_attempts: failed attempts after which an item is given up.
+        max_camera_faults: consecutive capture/perception faults that end the order.
+        ranking: Algorithm 1 or an ablation.
+        stiffness: ``planned`` (the decision tree) or a fixed level for every grasp.
+        finger_planner: plan finger positions when triggered.
+        max_iterations: a hard bound on iterations of one order.
+    """
+
+    max_attempts: int = 3
+    max_camera_faults: int = 3
+    ranking: Ranking = "overall"
+    stiffness: str = "planned"
+    finger_planner: bool = True
+    max_iterations: int = 200
+
+    def __post_init__(self) -> None:
+        if self.stiffness != "planned" and self.stiffness not in STIFFNESS_LEVELS:
+            raise ValueError(f"stiffness must be planned, low, medium or high, got {self.stiffness!r}")
+
+
+class OrderRunner:
+    """Runs orders on one cell with one planner."""
+
+    def __init__(
+        self,
+        planner: Planner,
+        cell: Cell,
+        catalog: Callable[[], dict],
+        recorder: Recorder | None = None,
+        config: RunnerConfig = RunnerConfig(),
+    ) -> None:
+        self.planner = planner
+        self.cell = cell
+        self.catalog = catalog
+        self.recorder = recorder or NullRecorder()
+        self.config = config
+
+    # ------------------------------------------------------------------ helpers
+    def _event(self, order: dict, kind: str, **data: Any) -> None:
+        order["updated_at"] = time.time()
+        self.recorder.event(order, kind, data)
+
+    def _step(self, order: dict, step: str) -> None:
+        order["step"] = step
+        self._event(order, "step", step=step)
+
+    def _set_state(self, order: dict, state: str, reason: str | None = None) -> None:
+        order["state"] = state
+        order["reason"] = reason
+        if state in FINISHED:
+            order["step"] = "done"
+        self._event(order, "state", state=state, reason=reason)
+        self.recorder.save(order)
+
+    def _item(self, order: dict, item: dict, state: str) -> None:
+        item["state"] = state
+        self._event(order, "item", index=item["index"], type=item["type"], state=state, attempts=item["attempts"])
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, order: dict, should_cancel: Callable[[], bool] = lambda: False) -> dict:
+        """Run ``order`` (mutated in place and returned) until it is finished."""
+        if order["state"] in FINISHED:
+            return order
+        if order["state"] != "running":
+            self._set_state(order, "running")
+        camera_faults = 0
+        for _ in range(self.config.max_iterations):
+            pending = [it for it in order["items"] if it["state"] == "pending"]
+            if not pending:
+                break
+            if should_cancel() or order.get("cancel_requested"):
+                self._set_state(order, "cancelled", "cancelled by request")
+                return order
+            try:
+                scene, view = self._see(order)
+                camera_faults = 0
+            except (AdapterError, ValueError) as exc:
+                camera_faults += 1
+                self._event(order, "fault", where="perception", error=f"{type(exc).__name__}: {exc}")
+                if camera_faults >= self.config.max_camera_faults:
+                    self._fail_pending(order, "failed", "camera unavailable")
+                    break
+                continue
+            types = [it["type"] for it in pending]
+            self._step(order, "plan")
+            plan = self.planner.plan(
+                scene, order=types, ranking=self.config.ranking, depth=view if self.config.finger_planner else None
+            )
+            order["plan"] = plan
+            self._event(
+                order,
+                "plan",
+                world_model_id=plan["world_model_id"],
+                ranked=[
+                    {k: e[k] for k in ("rank", "object_id", "grasp_type", "score")} | {"stiffness": e["stiffness"]["level"]}
+                    for e in plan["ranked"][:5]
+                ],
+                rejected=len(plan["rejected"]),
+                timing_ms=plan["timing_ms"],
+            )
+            entry = plan["ranked"][0] if plan["ranked"] else None
+            if entry is None:
+                self._fail_pending(order, "failed", "no feasible grasp for the remaining items")
+                break
+            item = next(it for it in pending if it["type"] == scene.object(entry["object_id"]).type)
+            self._attempt(order, item, entry)
+            self.recorder.save(order)
+        remaining = [it for it in order["items"] if it["state"] == "pending"]
+        if remaining:
+            self._fail_pending(order, "failed", "iteration limit reached")
+        if all(it["state"] == "delivered" for it in order["items"]):
+            self._set_state(order, "completed")
+        else:
+            reasons = sorted({it.get("reason") or it["state"] for it in order["items"] if it["state"] != "delivered"})
+            self._set_state(order, "failed", "; ".join(reasons))
+        return order
+
+    def _see(self, order: dict):
+        """Capture and perceive; returns the perceived resolved scene and its depth view."""
+        from service.domain.geometry import invert
+        from service.domain.scene import resolve_scene
+
+        self._step(order, "capture")
+        frame = self.cell.camera.capture()
+        self.cell.last_frame = frame
+        self._step(order, "perceive")
+        catalog = self.catalog()
+        result = self.cell.detector.detect(frame, self.cell.spec, catalog)
+        doc = result.scene.model_copy(update={"name": f"{order['id']}"})
+        scene = resolve_scene(doc, catalog)
+        T_bin_camera = invert(self.cell.T_robot_bin) @ frame.T_robot_camera
+        self.cell.last_perception = result
+        return scene, DepthView(frame.depth, frame.intrinsics, T_bin_camera, result.bin_fill)
+
+    def _fail_pending(self, order: dict, state: str, reason: str) -> None:
+        for it in order["items"]:
+            if it["state"] == "pending":
+                it["reason"] = reason
+                self._item(order, it, state)
+
+    def _attempt(self, order: dict, item: dict, entry: dict) -> None:
+        level = entry["stiffness"]["level"] if self.config.stiffness == "planned" else self.config.stiffness
+        value = self.planner.hand.stiffness_value(level)
+        attempt = {
+            "id": f"att-{uuid.uuid4().hex[:12]}",
+            "item_index": item["index"],
+            "object_id": entry["object_id"],
+            "grasp_type": entry["grasp_type"],
+            "grasp_id": entry.get("grasp_id"),
+            "world_model_id": order["plan"]["world_model_id"],
+            "stiffness": level,
+            "stiffness_value": value,
+            "finger_plan": entry.get("finger_plan", {}).get("status"),
+            "started_at": time.time(),
+        }
+        self._step(order, "execute")
+        try:
+            outcome = self.cell.execute(entry, value)
+            success, damaged = bool(outcome.success), bool(outcome.damaged)
+            result, detail, duration = outcome.reason, outcome.detail, float(outcome.duration_s)
+        except AdapterError as exc:
+            success, damaged, duration = False, False, 0.0
+            result, detail = "fault", f"{type(exc).__name__}: {exc}"
+            self._event(order, "fault", where="execution", error=detail)
+            self.cell.recover()
+        attempt.update(
+            outcome=result, success=success, damaged=damaged, detail=detail, duration_s=duration, ended_at=time.time()
+        )
+        order["attempts"].append(attempt)
+        item["attempts"] += 1
+        self.recorder.attempt(order, attempt)
+        self._event(order, "attempt", **attempt)
+        if success:
+            self._step(order, "deliver")
+            item["object_id"] = entry["object_id"]
+            item["grasp_type"] = entry["grasp_type"]
+            self._item(order, item, "delivered")
+        elif damaged:
+            item["reason"] = "damaged"
+            self._item(order, item, "damaged")
+        elif item["attempts"] >= self.config.max_attempts:
+            item["reason"] = f"{item['attempts']} failed attempts"
+            self._item(order, item, "failed")
+        else:
+            self._event(order, "item", index=item["index"], type=item["type"], state="pending", attempts=item["attempts"])

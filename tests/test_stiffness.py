@@ -29,7 +29,7 @@ T = StiffnessThresholds()
 # representative raw inputs for each category
 VISION = {"low": 0.95, "medium": 0.7, "high": 0.4}  # uncertainty category -> vision score
 FRAGILITY = {"low": 0.1, "medium": 0.5, "high": 0.9}
-CLUTTER = {"low": 0.0, "medium": 0.02, "high": 0.05}  # neighbourhood MPV, m (HIR length 0.13)
+CLUTTER = {"low": 0.0, "medium": 0.012, "high": 0.03}  # neighbourhood MPV, m (HIR length 0.13)
 
 
 def test_table_covers_all_27_cases():

@@ -217,6 +217,7 @@ class OrderRunner:
             "stiffness": level,
             "stiffness_value": value,
             "finger_plan": entry.get("finger_plan", {}).get("status"),
+            "plan_ms": round(sum(order["plan"]["timing_ms"].values()), 3),
             "started_at": time.time(),
         }
         self._step(order, "execute")
@@ -224,6 +225,7 @@ class OrderRunner:
             outcome = self.cell.execute(entry, value)
             success, damaged = bool(outcome.success), bool(outcome.damaged)
             result, detail, duration = outcome.reason, outcome.detail, float(outcome.duration_s)
+            attempt["target_id"] = getattr(outcome, "body_id", None)
         except AdapterError as exc:
             success, damaged, duration = False, False, 0.0
             result, detail = "fault", f"{type(exc).__name__}: {exc}"

@@ -21,8 +21,8 @@ class StiffnessThresholds:
     vision_high_uncertainty: float = 0.6
     fragility_medium: float = 0.35
     fragility_high: float = 0.65
-    clutter_medium: float = 0.1
-    clutter_high: float = 0.25
+    clutter_medium: float = 0.05
+    clutter_high: float = 0.15
 
 
 @dataclass(frozen=True)

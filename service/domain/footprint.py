@@ -50,9 +50,12 @@ def _place(local: np.ndarray, cx: float, cy: float, yaw: float) -> np.ndarray:
 
 def edge_normals(poly: np.ndarray) -> np.ndarray:
     """(N, 2) outward unit normals of a counter-clockwise polygon's edges."""
-    e = np.roll(poly, -1, axis=0) - poly
-    n = np.stack([e[:, 1], -e[:, 0]], axis=1)
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+    e = np.empty_like(poly)
+    e[:-1] = poly[1:] - poly[:-1]
+    e[-1] = poly[0] - poly[-1]
+    n = np.empty_like(e)
+    n[:, 0], n[:, 1] = e[:, 1], -e[:, 0]
+    return n / np.sqrt((n * n).sum(axis=1))[:, None]
 
 
 def bounding_radius(poly: np.ndarray) -> tuple[np.ndarray, float]:
@@ -72,9 +75,12 @@ def penetration(
     Both are convex polygons (N, 2) and (M, 2). Returns ``(depth, direction)``: the
     smallest translation ``depth * direction`` (metres, unit (2,) vector) that moves
     ``other`` so that it no longer overlaps ``region``. ``depth`` is 0 and the
-    direction arbitrary (zeros) when they do not overlap.
+    direction arbitrary (zeros) when they do not overlap. Either polygon's edge
+    normals (:func:`edge_normals`) may be passed precomputed.
     """
-    axes = np.concatenate([edge_normals(region), edge_normals(other)])
+    rn = edge_normals(region) if region_normals is None else region_normals
+    on = edge_normals(other) if other_normals is None else other_normals
+    axes = np.concatenate([rn, on])
     pa = region @ axes.T  # (N, K)
     pb = other @ axes.T
     # push other along +axis: it must move by max(pa) - min(pb); along -axis: max(pb) - min(pa)

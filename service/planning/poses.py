@@ -28,7 +28,7 @@ def tool_rotation(approach: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
         x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
         n = np.linalg.norm(x)
     x = x / n
-    y = np.cross(z, x)
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
     return np.stack([x, y, z], axis=1)
 
 

@@ -7,15 +7,18 @@ the object.
 
 Pipeline of :func:`plan_finger_positions`, all in the pixels of the depth image:
 
-1. **Bounding box.** The object's region is the connected set of pixels standing
-   higher than ``segment_fraction`` of the object's height above its support that
-   contains the object's projected centre, searched inside the projected footprint
-   grown by ``search_margin_widths`` finger widths (touching neighbours therefore do
-   not merge into it). If the centre pixel is not part of such a region
-   (segmentation fails) the projected footprint is used instead. Its pixel bounding
-   box is grown by ``bbox_expand_widths`` (3) finger widths on every side, and, where
-   needed, further to hold every fingertip disc of every candidate, so a candidate is
-   never refused for leaving the crop.
+1. **Bounding box.** The *projected footprint* is the hull of the image of the
+   object's footprint (its catalog shape at its pose) on the fingertip plane and at
+   its widest section (the top of a box, mid-height of a rounded shape): what the
+   object hides from the camera around the fingertips. The object's region is the
+   connected set of pixels standing higher than ``segment_fraction`` of the object's
+   height above its support that contains the object's projected centre, searched
+   inside the projected footprint grown by ``search_margin_widths`` finger widths
+   (touching neighbours therefore do not merge into it). If the centre pixel is not
+   part of such a region (segmentation fails) the projected footprint is used
+   instead. The region's pixel bounding box is grown by ``bbox_expand_widths`` (3)
+   finger widths on every side and, where needed, further to hold every fingertip
+   disc of every candidate, so a candidate is never refused for leaving the crop.
 2. **Binarise.** A crop pixel is *free* when its surface lies less than
    ``max(free_fraction * object height, min_free_height)`` above the object's support
    (low enough for a fingertip to slide down next to the object). NaN (no return),
@@ -50,7 +53,9 @@ opening)`` rotated by ``grasp_yaw`` and placed at the object's centre. They are
 reported in the bin frame at ``support_height + fingertip_height`` (1 cm above the
 support), the height at which they are projected into the image for the checks (for a
 camera above the bin, the pixel whose ray reaches down to that spot must be free).
-The fingertip radius in pixels is taken at the object's centre at that height.
+The fingertip radius in pixels is taken at the object's centre at that height. Floor
+that a tall neighbour hides from the camera (behind it, seen from the camera) is not
+seen as free: the planner is conservative there.
 
 Bad input: arguments that break the documented types (depth not a 2-D float array of
 the intrinsics' size, a non-finite pose, an unknown shape, a non-rigid transform, bad
@@ -514,10 +519,14 @@ def plan_finger_positions(
     finger_px = hand.finger_width / m_per_px
     radius_px = 0.5 * finger_px
 
+    # the footprint outline on the fingertip plane and at the object's widest section
+    # (its top for a box, mid-height for rounded shapes): their hull is what the
+    # object hides from the camera around the fingertips
     poly = shape_footprint(shape, ox, oy, object_yaw, length, width)
     n = len(poly)
+    widest = support_height + (height if shape == "box" else 0.5 * height)
     poly3 = np.concatenate(
-        [np.column_stack([poly, np.full(n, support_height)]), np.column_stack([poly, np.full(n, support_height + height)])]
+        [np.column_stack([poly, np.full(n, min(plane_z, widest))]), np.column_stack([poly, np.full(n, widest)])]
     )
     p_uvz = _project(poly3, k, T_camera_bin)
     if not (p_uvz[:, 2] > 1e-6).all():

@@ -87,6 +87,9 @@ class Planner:
             timing["store"] = 0.0
         t2 = time.perf_counter()
         entries = self.rank(wm, grasps, ranking)
+        for e in entries:
+            o = scene.object(e["object_id"])
+            e["object"] = {"type": o.type, "x": o.x, "y": o.y, "z": o.z, "yaw": o.yaw}
         t3 = time.perf_counter()
         timing["sequence"] = (t3 - t2) * 1e3
         if depth is not None:

@@ -39,6 +39,7 @@ class Cell:
     seed: int = 0
     last_frame: Any = None
     last_perception: Any = None
+    scene_doc: dict | None = None
     _attempts: int = field(default=0, repr=False)
 
     @property
@@ -62,6 +63,7 @@ class Cell:
             stiffness=stiffness,
             rotation=0.0,  # the finger plan's rotation is already in the grasp pose
             opening_deg=float(fp.get("opening", 0.0) or 0.0),
+            object_xy=(entry["object"]["x"], entry["object"]["y"]) if entry.get("object") else None,
         )
         self._attempts += 1
         outcome = self.executor.execute(command)
@@ -103,7 +105,8 @@ class Cell:
         from hardware_adapters.sim.world import world_to_dict
 
         tmp = self.state_file.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"scene": self.scene_name, "world": world_to_dict(self.world)}))
+        doc = {"scene": self.scene_name, "scene_doc": self.scene_doc, "world": world_to_dict(self.world)}
+        tmp.write_text(json.dumps(doc))
         tmp.replace(self.state_file)
 
     def load_scene(self, doc: Any, catalog: dict) -> dict:
@@ -117,6 +120,7 @@ class Cell:
 
         world = sim_world_from_scene(scene)
         self._swap_world(world, scene)
+        self.scene_doc = scene.scene.to_dict()
         self.save_state()
         return self.info()
 
@@ -157,3 +161,70 @@ class Cell:
                 adapter.close()
             except Exception:  # noqa: BLE001
                 pass
+
+
+#: Adapters of the simulated cell (see :mod:`hardware_adapters.registry`).
+SIM_ADAPTERS = {"arm": {"adapter": "sim"}, "hand": {"adapter": "sim"}, "camera": {"adapter": "sim"}}
+
+
+def build_sim_cell(
+    scene: ResolvedScene,
+    *,
+    seed: int = 0,
+    adapters: dict | None = None,
+    world: Any = None,
+    state_file: Path | None = None,
+) -> Cell:
+    """A simulated cell whose ground truth is ``scene`` (or ``world`` when given).
+
+    ``adapters`` overrides the adapter configuration (names and options per kind,
+    e.g. fault injection ``{"hand": {"adapter": "sim", "fail_next": ["timeout"]}}``).
+    """
+    from hardware_adapters.registry import build_cell
+    from hardware_adapters.sim.executor import GraspExecutor
+    from service.perception import DepthDetector
+    from service.simulation import sim_world_from_scene
+
+    world = world if world is not None else sim_world_from_scene(scene)
+    config = {**SIM_ADAPTERS, **(adapters or {})}
+    built = build_cell(config, world=world, seed=seed)
+    executor = GraspExecutor(world, built.arm, built.hand, seed=seed + 1)
+    return Cell(
+        backend="sim",
+        bin=scene.scene.bin,
+        constraints=scene.scene.constraints,
+        T_robot_bin=scene.T_robot_bin,
+        camera=built.camera,
+        arm=built.arm,
+        hand=built.hand,
+        detector=DepthDetector(),
+        executor=executor,
+        world=world,
+        scene_name=scene.name,
+        state_file=state_file,
+        seed=seed,
+    )
+
+
+def open_sim_cell(
+    data_dir: Path, scene_doc: dict, catalog: dict, *, seed: int = 0, adapters: dict | None = None
+) -> Cell:
+    """The service's simulated cell: the ground truth saved under ``data_dir`` when a
+    previous run left one (the bin as the robot left it), else ``scene_doc``."""
+    from hardware_adapters.sim.world import world_from_dict
+
+    state_file = Path(data_dir) / "sim_world.json"
+    scene = load_scene(scene_doc, catalog)
+    world = None
+    if state_file.is_file():
+        try:
+            saved = json.loads(state_file.read_text())
+            world = world_from_dict(saved["world"])
+            if saved.get("scene_doc"):
+                scene = load_scene(saved["scene_doc"], catalog)
+        except (OSError, ValueError, KeyError, TypeError):
+            world = None  # unreadable: start from the configured scene
+    cell = build_sim_cell(scene, seed=seed, adapters=adapters, world=world, state_file=state_file)
+    cell.scene_doc = scene.scene.to_dict()
+    cell.save_state()
+    return cell

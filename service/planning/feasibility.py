@@ -91,6 +91,37 @@ class Reach:
     def to_robot(self, p_bin: np.ndarray) -> np.ndarray:
         return p_bin @ self._R.T + self._t
 
+    def _corners(self, P: np.ndarray) -> np.ndarray:
+        """(8N, 3) corners of the map cell around each of (N, 3) robot-frame points."""
+        grid = getattr(self.cmap, "grid", None)
+        h = 0.5 * float(grid.resolution) if grid is not None else 0.01
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        return (P[:, None, :] + h * signs[None]).reshape(-1, 3)
+
+    def reachable_mask(self, P: np.ndarray) -> np.ndarray:
+        """(N, D) directions reachable at every corner of the map cell around each point.
+
+        Conservative: a point between grid nodes counts as reachable only when the
+        surrounding nodes agree, so the exact IK of the arm accepts what the planner
+        accepts. Corners outside the map are unreachable.
+        """
+        C = self._corners(P)
+        inside = self.cmap.contains(C)
+        mask = np.zeros((len(C), len(self.cmap.directions)), bool)
+        if inside.any():
+            mask[inside] = self.cmap.reachable_directions(C[inside])
+        return mask.reshape(len(P), 8, -1).all(axis=1)
+
+    def reachable_pairs(self, P: np.ndarray, dir_idx: np.ndarray) -> np.ndarray:
+        """(K,) whether stored direction ``dir_idx[k]`` is reachable around point ``P[k]``."""
+        C = self._corners(P)
+        inside = self.cmap.contains(C)
+        ok = np.zeros(len(C), bool)
+        if inside.any():
+            d = np.repeat(dir_idx, 8)
+            ok[inside] = self.cmap.query(C[inside], self.cmap.directions[d[inside]]).reachable
+        return ok.reshape(len(P), 8).all(axis=1)
+
     def best(
         self,
         positions: np.ndarray,
@@ -114,28 +145,21 @@ class Reach:
         positions = np.atleast_2d(positions)
         n = len(positions)
         P = self.to_robot(positions)
-        inside = self.cmap.contains(P)
         found = np.zeros(n, bool)
         approach = np.tile(DOWN, (n, 1))
         reach = np.zeros(n)
         cap = np.zeros(n)
+        inside = self.cmap.contains(P)
         if not inside.any():
             return found, approach, reach, cap
         idx = np.nonzero(inside)[0]
         pref = np.broadcast_to(preferred, (n, 3))[idx]
-        mask = self.cmap.reachable_directions(P[idx])  # (k, D)
         cos = pref @ self._dirs_bin.T  # (k, D)
-        mask &= cos >= math.cos(max_angle) - 1e-9
+        mask = self.reachable_mask(P[idx]) & (cos >= math.cos(max_angle) - 1e-9)
         if back_off is not None and mask.any():
             ki, di = np.nonzero(mask)
             back = positions[idx][ki] - back_off * self._dirs_bin[di]
-            back_r = self.to_robot(back)
-            ok = self.cmap.contains(back_r)
-            sub = np.nonzero(ok)[0]
-            okr = np.zeros(len(ki), bool)
-            if len(sub):
-                okr[sub] = self.cmap.query(back_r[sub], self.cmap.directions[di[sub]]).reachable
-            mask[ki, di] = okr
+            mask[ki, di] = self.reachable_pairs(self.to_robot(back), di)
         score = np.where(mask, cos, -np.inf)
         best = score.argmax(axis=1)
         has = np.isfinite(score[np.arange(len(idx)), best])

@@ -221,14 +221,16 @@ def depth_view_of_scene(scene: ResolvedScene) -> DepthView:
     image even without a camera.
     """
     from hardware_adapters.sim.camera import default_intrinsics, default_T_bin_camera, render_depth
-    from service.perception.binfill import bin_fill_from_depth
+    from service.perception import CellSpec
+    from service.perception.binfill import bin_fill_of_depth
     from service.simulation import sim_world_from_scene
 
     world = sim_world_from_scene(scene)
     K = default_intrinsics()
     T_bin_camera = default_T_bin_camera()
-    depth, _ = render_depth(world, K, scene.T_robot_bin @ T_bin_camera, noise=False)
-    fill = bin_fill_from_depth(depth, K, T_bin_camera, scene.scene.bin)
+    T_robot_camera = scene.T_robot_bin @ T_bin_camera
+    depth, _ = render_depth(world, K, T_robot_camera, noise=False)
+    fill = bin_fill_of_depth(depth, CellSpec.from_scene(scene), K, T_robot_camera)
     return DepthView(depth, K, T_bin_camera, fill)
 
 

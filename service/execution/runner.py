@@ -8,8 +8,10 @@
                  ▲                                   │ failure
                  └───────────── capture again ◄──────┘
 
-The order ends when every item is delivered, or when no item is left that can still
-be tried: an item is failed after ``max_attempts`` (3) failed attempts, or when the
+After a failed attempt the best grasp that has not already failed at the same place
+is preferred (beyond the paper: the ids of a new perception do not identify objects,
+positions do). The order ends when every item is delivered, or when no item is left
+that can still be tried: an item is failed after ``max_attempts`` (3) failed attempts, or when the
 planner finds no feasible grasp for the remaining items (no option left). A damaged
 item is not retried. Adapter faults (camera error, unreachable pose, motion error,
 hand timeout) are recorded and handled here, never raised: a camera that keeps failing
@@ -34,6 +36,11 @@ from service.execution.cell import Cell
 from service.execution.orders import FINISHED
 from service.pipeline import DepthView, Planner
 from service.planning.sequence import Ranking
+
+
+#: A failed grasp is not retried on an object perceived within this distance (m) of
+#: where it failed, while other options remain.
+RETRY_RADIUS = 0.025
 
 
 class Recorder(Protocol):
@@ -164,7 +171,7 @@ class OrderRunner:
                 rejected=len(plan["rejected"]),
                 timing_ms=plan["timing_ms"],
             )
-            entry = plan["ranked"][0] if plan["ranked"] else None
+            entry = self._choose(order, plan["ranked"])
             if entry is None:
                 self._fail_pending(order, "failed", "no feasible grasp for the remaining items")
                 break
@@ -198,6 +205,29 @@ class OrderRunner:
         self.cell.last_perception = result
         return scene, DepthView(frame.depth, frame.intrinsics, T_bin_camera, result.bin_fill)
 
+    def _choose(self, order: dict, ranked: list[dict]) -> dict | None:
+        """The best ranked grasp not already failed at the same place in this order.
+
+        The camera sees the bin anew each iteration, so ids change; a failed attempt
+        is remembered by grasp type and object position (within ``RETRY_RADIUS``).
+        When every option failed before, the best one is tried again.
+        """
+        if not ranked:
+            return None
+        failed = [a for a in order["attempts"] if not a["success"] and a.get("object_xy")]
+
+        def tried(e: dict) -> bool:
+            o = e.get("object")
+            if not o:
+                return False
+            return any(
+                a["grasp_type"] == e["grasp_type"]
+                and (a["object_xy"][0] - o["x"]) ** 2 + (a["object_xy"][1] - o["y"]) ** 2 <= RETRY_RADIUS**2
+                for a in failed
+            )
+
+        return next((e for e in ranked if not tried(e)), ranked[0])
+
     def _fail_pending(self, order: dict, state: str, reason: str) -> None:
         for it in order["items"]:
             if it["state"] == "pending":
@@ -218,6 +248,7 @@ class OrderRunner:
             "stiffness_value": value,
             "finger_plan": entry.get("finger_plan", {}).get("status"),
             "plan_ms": round(sum(order["plan"]["timing_ms"].values()), 3),
+            "object_xy": [entry["object"]["x"], entry["object"]["y"]] if entry.get("object") else None,
             "started_at": time.time(),
         }
         self._step(order, "execute")

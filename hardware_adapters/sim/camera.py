@@ -1,0 +1,171 @@
+"""The simulated RGB-D camera: an Asus-Xtion-like sensor above the bin.
+
+:class:`SimCamera` renders the *current* state of a :class:`SimWorld` on every
+:meth:`~SimCamera.capture` (bodies that moved or left are seen as they are now), with
+the noise and missing returns of a structured-light sensor
+(:mod:`hardware_adapters.sim.render`). The default pose looks straight down at the
+centre of the bin floor from ``height_above_floor`` (0.9 m): optical z along the bin's
+-z, image x (right) along the bin's +x, image y (down) along the bin's -y, so
+``T_robot_camera = T_robot_bin @ default_T_bin_camera(height)``. Default intrinsics
+model the Xtion's 58 deg horizontal field of view at 640 x 480 (square pixels, about
+45 deg vertical).
+
+Staged perception errors (``world.perception_errors``, from a scene's
+``sim.perception_overrides``): the camera renders the body displaced by the error's
+``offset`` (m, bin frame), so any detector sees it there. Where the error also stages
+a ``vision_score``, the frame carries it in ``RGBDFrame.hints``::
+
+    {"vision_scores": [(x, y, score), ...]}   # x, y: displaced centre, m, bin frame
+
+A detector applies the score to the segment that covers (or is nearest to) that point.
+Noise is drawn from ``numpy.random.default_rng([seed, n])`` for the n-th capture, so
+repeated captures differ and a run with the same seed is reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from hardware_adapters.camera import Intrinsics, RGBDFrame
+from hardware_adapters.errors import CameraError
+from hardware_adapters.sim.render import (
+    DEFAULT_NOISE,
+    NoiseModel,
+    Render,
+    apply_depth_noise,
+    apply_rgb_noise,
+    render,
+    render_depth,
+)
+from hardware_adapters.sim.world import SimWorld
+
+__all__ = [
+    "SimCamera",
+    "default_intrinsics",
+    "default_T_bin_camera",
+    "render_depth",
+    "render",
+    "Render",
+    "NoiseModel",
+    "XTION_HFOV_DEG",
+]
+
+XTION_HFOV_DEG = 58.0
+
+
+def default_intrinsics(width: int = 640, height: int = 480, hfov_deg: float = XTION_HFOV_DEG) -> Intrinsics:
+    """Pinhole intrinsics with the Xtion's horizontal field of view, square pixels,
+    principal point at the image centre (pixel centres at integer coordinates)."""
+    if not (isinstance(width, int) and isinstance(height, int)) or width < 2 or height < 2:
+        raise CameraError(f"image size must be integers >= 2, got {width!r} x {height!r}")
+    if not (1.0 <= hfov_deg <= 170.0):
+        raise CameraError(f"hfov_deg must be in [1, 170], got {hfov_deg!r}")
+    f = 0.5 * width / math.tan(math.radians(0.5 * hfov_deg))
+    return Intrinsics(fx=f, fy=f, cx=0.5 * (width - 1), cy=0.5 * (height - 1), width=width, height=height)
+
+
+def default_T_bin_camera(height: float = 0.9) -> np.ndarray:
+    """(4, 4) camera pose in the bin frame: ``height`` m above the floor centre, looking down."""
+    if not (math.isfinite(height) and height > 0.0):
+        raise CameraError(f"height must be a positive number of metres, got {height!r}")
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical x = bin x, y = -bin y, z = -bin z
+    T[2, 3] = height
+    return T
+
+
+class SimCamera:
+    """RGB-D camera over a simulated world (see the module docstring).
+
+    Args:
+        world: the ground truth; read at each capture, never modified.
+        width, height: image size in pixels (ignored when ``intrinsics`` is given).
+        intrinsics: explicit pinhole model; default :func:`default_intrinsics`.
+        hfov_deg: horizontal field of view for the default intrinsics.
+        height_above_floor: camera height above the bin floor, m.
+        T_bin_camera: explicit camera pose in the bin frame (overrides the height).
+        seed: noise seed. noise: add sensor noise and missing returns.
+        noise_model: the noise parameters.
+    """
+
+    def __init__(
+        self,
+        world: SimWorld,
+        *,
+        width: int = 640,
+        height: int = 480,
+        intrinsics: Intrinsics | None = None,
+        hfov_deg: float = XTION_HFOV_DEG,
+        height_above_floor: float = 0.9,
+        T_bin_camera: np.ndarray | None = None,
+        seed: int = 0,
+        noise: bool = True,
+        noise_model: NoiseModel = DEFAULT_NOISE,
+    ) -> None:
+        self.world = world
+        self.intrinsics = intrinsics if intrinsics is not None else default_intrinsics(width, height, hfov_deg)
+        if T_bin_camera is None:
+            T_bin_camera = default_T_bin_camera(height_above_floor)
+        T_bin_camera = np.asarray(T_bin_camera, dtype=np.float64)
+        if T_bin_camera.shape != (4, 4) or not np.isfinite(T_bin_camera).all():
+            raise CameraError("T_bin_camera must be a finite (4, 4) transform")
+        self.T_bin_camera = T_bin_camera
+        self.seed = int(seed)
+        self.noise = bool(noise)
+        self.noise_model = noise_model
+        self._count = 0
+        self._closed = False
+
+    @property
+    def T_robot_camera(self) -> np.ndarray:
+        """(4, 4) camera pose in the robot frame (follows the world's bin pose)."""
+        return np.asarray(self.world.T_robot_bin, dtype=np.float64) @ self.T_bin_camera
+
+    def render_truth(self) -> Render:
+        """The noise-free rendering of what the next capture would show (labels included)."""
+        return render(self.world, self.intrinsics, self.T_robot_camera, staged_errors=True)
+
+    def capture(self) -> RGBDFrame:
+        """Render the world as it is now; raises :class:`CameraError` once closed."""
+        if self._closed:
+            raise CameraError("capture on a closed camera")
+        T = self.T_robot_camera
+        try:
+            r = render(self.world, self.intrinsics, T, staged_errors=True)
+        except (ValueError, FloatingPointError) as exc:
+            raise CameraError(f"simulated capture failed: {exc}") from exc
+        depth, rgb = r.depth, r.rgb
+        if self.noise:
+            rng = np.random.default_rng([self.seed, self._count])
+            depth = apply_depth_noise(depth, rng, fx=self.intrinsics.fx, model=self.noise_model)
+            rgb = apply_rgb_noise(rgb, rng, model=self.noise_model)
+        self._count += 1
+        return RGBDFrame(
+            rgb=rgb,
+            depth=depth,
+            intrinsics=self.intrinsics,
+            T_robot_camera=T,
+            timestamp=time.time(),
+            hints=self._hints(),
+        )
+
+    def _hints(self) -> dict:
+        scores = []
+        for body_id, err in self.world.perception_errors.items():
+            body = self.world.bodies.get(body_id)
+            if body is None or err.vision_score is None:
+                continue
+            scores.append((float(body.x + err.offset[0]), float(body.y + err.offset[1]), float(err.vision_score)))
+        return {"vision_scores": scores} if scores else {}
+
+    def close(self) -> None:
+        self._closed = True
+
+    def __enter__(self) -> "SimCamera":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "service.capability.cli",
     "service.planning.cli",
     "service.perception.cli",
+    "service.graph.cli",
     "service.execution.cli",
     "service.api.cli",
 )

@@ -73,7 +73,7 @@ def test_exploited_wall_is_not_a_neighbour_of_its_own_grasp(catalog):
     wall = grasp(wm, "c:wall:wall-ec")
     top = grasp(wm, "c:top")
     assert wall.neighbourhood_mpv == 0.0
-    assert top.mpv_magnitude == pytest.approx(0.1675 + 0.065 - 0.2)
+    assert top.mpv_magnitude == pytest.approx(0.1675 + DEFAULT_HAND.hir_length / 2 - 0.2)
     assert wall.mpv_magnitude == pytest.approx(0.01)
 
 

@@ -60,13 +60,14 @@ def test_half_plane_depth_and_swept_hull():
 
 
 def test_hir_spans_the_minor_axis_with_hand_dimensions():
-    hand = HandModel(thumb_to_fingers=0.14, finger_spacing=0.05)
+    hand = HandModel(thumb_to_fingers=0.14, finger_spacing=0.05, finger_width=0.02)
+    assert (hand.hir_length, hand.hir_width) == pytest.approx((0.16, 0.07))  # outer finger edges
     from service.domain.catalog import load_default_catalog
 
     sc = load_scene(scene_doc([("c", "cucumber", 0.0, 0.0, 0.0)]), load_default_catalog())
     hir = top_hir(sc.objects[0], hand.hir_length, hand.hir_width)
-    assert hir[:, 1].max() - hir[:, 1].min() == pytest.approx(0.14)  # across the cucumber (y)
-    assert hir[:, 0].max() - hir[:, 0].min() == pytest.approx(0.05)
+    assert hir[:, 1].max() - hir[:, 1].min() == pytest.approx(0.16)  # across the cucumber (y)
+    assert hir[:, 0].max() - hir[:, 0].min() == pytest.approx(0.07)
 
 
 def test_wall_mpv_is_the_depth_the_hir_enters_the_wall(catalog):

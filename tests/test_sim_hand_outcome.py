@@ -146,7 +146,7 @@ def test_laws_are_monotonic_and_documented():
 
 def heavy_neighbour_world() -> SimWorld:
     # finger 1 of a yaw-0 hand at (0,0) sits at (0.065, -0.03); the block's near face is at x = 0.05
-    block = body("block", "book", 0.09, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=1.0)
+    block = body("block", "book", 0.09, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=1.5)
     return make_world(body("apple", "apple", 0.0, 0.0, max_force=30.0), block)
 
 
@@ -174,7 +174,7 @@ def test_finger_on_heavy_neighbour_pushes_it_aside_at_high_stiffness():
 
 
 def test_push_needs_enough_stiffness_for_the_mass():
-    w = heavy_neighbour_world()  # 1.0 kg: more than a medium-stiffness finger pushes
+    w = heavy_neighbour_world()  # 1.5 kg: more than a medium-stiffness finger pushes
     _, _, ex = cell(w)
     assert ex.execute(top(0.0, 0.0, 0.036, MEDIUM)).reason == "finger_blocked"
     w2 = heavy_neighbour_world()

@@ -156,8 +156,8 @@ class OutcomeParams:
 
     support_clearance: float = 0.004
     pierce_stiffness: float = 0.4
-    push_mass_base: float = 0.5
-    push_mass_gain: float = 0.9
+    push_mass_base: float = 0.9
+    push_mass_gain: float = 1.2
     push_clearance: float = 0.002
     clutter_slack: float = 0.003
     capture_gain: float = 0.025

@@ -25,9 +25,11 @@ class HandModel:
 
     Attributes:
         finger_width: width of each of the three fingers.
-        thumb_to_fingers: thumb-to-opposing-fingers distance in the pregrasp
-            configuration: the length of the hand interaction region (HIR).
-        finger_spacing: distance between the two opposing fingers: the HIR width.
+        thumb_to_fingers: thumb-to-opposing-fingers distance (fingertip centres) in the
+            pregrasp configuration; with a finger width added (outer edges) it is the
+            length of the hand interaction region (HIR).
+        finger_spacing: distance between the two opposing fingers (centres); with a
+            finger width added it is the HIR width.
         max_aperture: largest object extent the hand can enclose.
         stiffness_range: (min, max) of the hand's passive stiffness setting.
         stiffness_values: setting used for each level of the decision tree.
@@ -63,13 +65,13 @@ class HandModel:
 
     @property
     def hir_length(self) -> float:
-        """HIR extent across the grasp (thumb to fingers), m."""
-        return self.thumb_to_fingers
+        """HIR extent across the grasp: thumb to opposing fingers, outer edges, m."""
+        return self.thumb_to_fingers + self.finger_width
 
     @property
     def hir_width(self) -> float:
-        """HIR extent along the grasp axis (between the two fingers), m."""
-        return self.finger_spacing
+        """HIR extent along the grasp axis: between the two fingers, outer edges, m."""
+        return self.finger_spacing + self.finger_width
 
     def hir(self, cx: float, cy: float, minor_axis_yaw: float) -> np.ndarray:
         """(4, 2) HIR footprint centred at (cx, cy), its length along ``minor_axis_yaw``."""

@@ -122,8 +122,9 @@ class OrderRunner:
         order["reason"] = reason
         if state in FINISHED:
             order["step"] = "done"
-        self._event(order, "state", state=state, reason=reason)
+        order["updated_at"] = time.time()
         self.recorder.save(order)
+        self._event(order, "state", state=state, reason=reason)
 
     def _item(self, order: dict, item: dict, state: str) -> None:
         item["state"] = state

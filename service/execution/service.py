@@ -71,8 +71,11 @@ class OrderService:
                 if self._stop.is_set():
                     return
                 order_id = self._queue.popleft()
-            order = self.store.get_order(order_id)
-            if order is None or order["state"] in FINISHED:
+            try:
+                order = self.store.get_order(order_id)
+            except NotFoundError:
+                continue
+            if order["state"] in FINISHED:
                 continue
             self._current = order
             self._snapshot = copy.deepcopy(order)
@@ -121,10 +124,7 @@ class OrderService:
         snap = self._snapshot
         if self._current is not None and snap is not None and snap["id"] == order_id:
             return copy.deepcopy(snap)
-        order = self.store.get_order(order_id)
-        if order is None:
-            raise NotFoundError(f"no order {order_id!r}")
-        return order
+        return self.store.get_order(order_id)
 
     def list(self, states: list[str] | None = None, limit: int = 100) -> list[dict]:
         orders = self.store.list_orders(states=states, limit=limit)

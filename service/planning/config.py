@@ -46,6 +46,8 @@ class PlannerConfig:
             (m): keeps Algorithm 1's division finite and makes a zero-MPV grasp
             outrank an otherwise equal one with a larger MPV.
         collision_tolerance: overlap (m) below which two footprints are not in contact.
+        off_centre_margin: a top grasp shifted away from a wall keeps this much (m) of
+            the gap between object and fingertip.
     """
 
     path_step: float = 0.05
@@ -59,6 +61,7 @@ class PlannerConfig:
     edge_max_tilt: float = math.radians(30.0)
     mpv_epsilon: float = 0.01
     collision_tolerance: float = 0.001
+    off_centre_margin: float = 0.005
     stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9

@@ -177,8 +177,17 @@ def top_candidates(
     reach: Reach,
     hand: HandModel,
     config: PlannerConfig,
+    centres: dict[str, tuple[float, float]] | None = None,
+    axes: dict[str, float] | None = None,
 ) -> list[Candidate | Rejection]:
-    """Top grasps of ``objects``, all reachability queries in one batch."""
+    """Top grasps of ``objects``, all reachability queries in one batch.
+
+    ``centres`` gives the hand centre (x, y) of objects whose grasp is shifted off the
+    object's centre (away from a wall), ``axes`` the yaw of the thumb-to-fingers axis
+    (rad, bin frame); by default the object's centre and minor axis.
+    """
+    centres = centres or {}
+    axes = axes or {}
     out: list[Candidate | Rejection] = []
     fits = [o for o in objects if o.entry.width <= hand.max_aperture]
     for o in objects:
@@ -188,14 +197,14 @@ def top_candidates(
             )
     if not fits:
         return out
-    positions = np.array([[o.x, o.y, o.z] for o in fits])
+    positions = np.array([[*centres.get(o.id, (o.x, o.y)), o.z] for o in fits])
     found, approach, _, cap = reach.best(positions, DOWN, config.top_max_tilt, back_off=hand.pregrasp_height)
     for i, o in enumerate(fits):
         if not found[i]:
             out.append(Rejection(o.id, "top", "unreachable", detail="no reachable approach for grasp and pregrasp"))
             continue
         a = approach[i]
-        x_hint = planar_axis(o.yaw + 0.5 * math.pi)
+        x_hint = planar_axis(axes.get(o.id, o.yaw + 0.5 * math.pi))
         grasp = tcp_pose(positions[i], a, x_hint)
         pregrasp = tcp_pose(positions[i] - hand.pregrasp_height * a, a, x_hint)
         out.append(Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0))

@@ -106,3 +106,27 @@ def top_hir(obj: PlacedObject, hir_length: float, hir_width: float, yaw: float |
     """
     axis = obj.yaw + 0.5 * np.pi if yaw is None else yaw
     return rectangle(obj.x, obj.y, axis, hir_length, hir_width)
+
+
+def wall_clearing_shift(hits: list[Hit] | tuple[Hit, ...], walls: dict, axis_yaw: float, max_shift: float) -> float:
+    """Shift (m) of a top grasp along its thumb-to-fingers axis that takes the HIR out of
+    the walls it enters, or 0 when none is needed or possible within ``max_shift``.
+
+    ``walls`` maps wall ids to :class:`~service.domain.scene.Wall`; ``axis_yaw`` is the
+    direction of the HIR's length (rad, bin frame). A compliant hand captures an object
+    off its centre, so the fingers need not land on a wall that the centred hand would
+    touch.
+    """
+    a = np.array([np.cos(axis_yaw), np.sin(axis_yaw)])
+    shift = 0.0
+    for h in hits:
+        if h.kind != "wall":
+            continue
+        along = float(walls[h.id].inward @ a)
+        if abs(along) < 0.3:  # the wall runs along the axis: shifting does not help
+            return 0.0
+        t = h.magnitude / along
+        if shift and np.sign(t) != np.sign(shift):
+            return 0.0  # walls on both sides
+        shift = t if abs(t) > abs(shift) else shift
+    return shift if abs(shift) <= max_shift else 0.0

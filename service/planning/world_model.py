@@ -6,6 +6,7 @@ Pure: the capability map is queried, nothing is written. The store
 
 from __future__ import annotations
 
+import math
 import time
 import uuid
 from collections.abc import Sequence
@@ -25,11 +26,38 @@ from service.domain.world import (
     WorldModel,
 )
 from service.planning.config import DEFAULT_CONFIG, PlannerConfig
+from service.domain.footprint import rectangle
 from service.planning.feasibility import Candidate, Reach, Rejection, edge_candidate, top_candidates, wall_candidate
-from service.planning.neighbours import Hit, Obstacles, top_hir
+from service.planning.neighbours import Hit, Obstacles, top_hir, wall_clearing_shift
 from service.planning.poses import CapabilityLike
 
 ROBOT_NAME = "lwr4-clash"
+
+
+def top_clearance(obj, hand: HandModel, config: PlannerConfig) -> float:
+    """How far (m) a top grasp may sit off the object's centre across its minor axis:
+    the gap between the object and a fingertip of the centred hand, less a margin."""
+    gap = 0.5 * hand.thumb_to_fingers - 0.5 * hand.finger_width - 0.5 * obj.entry.width
+    return max(0.0, gap - config.off_centre_margin)
+
+
+def top_region(obj, obstacles: Obstacles, walls: dict, hand: HandModel, config: PlannerConfig):
+    """Where the hand goes for a top grasp: (axis yaw, centre (x, y), neighbour hits).
+
+    The thumb-to-fingers axis spans the object's minor axis (the paper's HIR; other
+    orientations are the finger position planner's business). The hand is shifted
+    off the object's centre, within the object's clearance, when that keeps its
+    fingers off a bin wall.
+    """
+    axis = obj.yaw + 0.5 * math.pi
+    centre = (obj.x, obj.y)
+    hits = obstacles.hits(top_hir(obj, hand.hir_length, hand.hir_width, yaw=axis), support_height=obj.support_height, exclude={obj.id})
+    shift = wall_clearing_shift(hits, walls, axis, top_clearance(obj, hand, config))
+    if shift:
+        centre = (obj.x + shift * math.cos(axis), obj.y + shift * math.sin(axis))
+        region = rectangle(centre[0], centre[1], axis, hand.hir_length, hand.hir_width)
+        hits = obstacles.hits(region, support_height=obj.support_height, exclude={obj.id})
+    return axis, centre, tuple(hits)
 
 
 def considered_objects(scene: ResolvedScene, order: Sequence[str] | None) -> list:
@@ -76,16 +104,22 @@ def build_world_model(
     object_nodes: list[ObjectNode] = []
     neighbours: list[Neighbour] = []
     hoods: dict[str, tuple[Hit, ...]] = {}
+    centres: dict[str, tuple[float, float]] = {}
+    axes: dict[str, float] = {}
+    walls_by_id = {w.id: w for w in scene.walls}
     for o in objects:
         object_nodes.append(
             ObjectNode(o.id, o.type, o.entry.shape, o.x, o.y, o.z, o.yaw, o.entry.fragility, o.vision_score, o.support, True)
         )
-        hits = tuple(obstacles.hits(top_hir(o, hand.hir_length, hand.hir_width), support_height=o.support_height, exclude={o.id}))
+        axis, centre, hits = top_region(o, obstacles, walls_by_id, hand, config)
+        axes[o.id] = axis
+        if centre != (o.x, o.y):
+            centres[o.id] = centre
         hoods[o.id] = hits
         neighbours += [Neighbour(o.id, h.id, h.kind, float(h.mpv[0]), float(h.mpv[1]), h.magnitude) for h in hits]  # type: ignore[arg-type]
 
     results: list[Candidate | Rejection] = []
-    results += top_candidates([o for o in objects if "top" in o.entry.grasp_types], hoods, reach, hand, config)
+    results += top_candidates([o for o in objects if "top" in o.entry.grasp_types], hoods, reach, hand, config, centres, axes)
     for o in objects:
         if "wall" in o.entry.grasp_types:
             if not scene.wall_constraints:

@@ -1,0 +1,3 @@
+// Number of catalog entries.
+MATCH (c:CatalogEntry)
+RETURN count(c)

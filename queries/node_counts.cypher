@@ -1,0 +1,3 @@
+// Number of nodes per table.
+MATCH (n)
+RETURN label(n), count(*)

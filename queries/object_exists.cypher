@@ -1,0 +1,3 @@
+// Whether an object node exists.
+MATCH (o:Object {uid: $object_uid})
+RETURN o.id

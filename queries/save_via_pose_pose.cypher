@@ -1,0 +1,8 @@
+// Middle links of the path chains: pose -> next pose. Columns: $src, $dst (pose ids), $step.
+MATCH (a:Pose)
+WHERE a.snapshot_id = $snapshot_id
+UNWIND range(1, size($src)) AS i
+WITH a, i WHERE a.id = CAST($src AS STRING[])[i]
+MATCH (b:Pose)
+WHERE b.snapshot_id = $snapshot_id AND b.id = CAST($dst AS STRING[])[i]
+CREATE (a)-[:VIA {step: CAST($step AS INT64[])[i]}]->(b)

@@ -1,0 +1,667 @@
+"""The graph store: schema, catalog, world-model snapshots, retention, orders."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+import graph_schema
+import queries
+from service.domain.catalog import CatalogEntry
+from service.domain.geometry import Pose6D, planar_transform, rpy_from_matrix
+from service.domain.world import (
+    ConstraintNode,
+    GraspNode,
+    Neighbour,
+    ObjectNode,
+    PoseNode,
+    RejectedCandidate,
+    RobotNode,
+    WorldModel,
+)
+from service.errors import CatalogError, ConflictError, NotFoundError, StoreError, ValidationError
+from service.graph import GraphStore, database_path
+from service.graph.bench import synthetic_world_model
+
+T_ROBOT_BIN = tuple(planar_transform(0.55, -0.02, 0.01, 0.3).reshape(-1))
+
+
+def hand_world_model(sid: str = "wm-1", *, created_at: float = 1000.0, shift: float = 0.0) -> WorldModel:
+    """Three objects, a wall constraint and a table edge, grasps with and without paths,
+    neighbours to objects, a bin wall and a table, rejected candidates with blockers."""
+    apple = ObjectNode("apple-1", "apple", "sphere", 0.05 + shift, 0.02, 0.036, 0.1, 0.5, 0.93, "floor", True)
+    banana = ObjectNode("banana-1", "banana", "cylinder", -0.10 + shift, 0.08, 0.019, 1.2, 0.7, 0.81, "floor", True)
+    ticket = ObjectNode("ticket-1", "ticket", "box", 0.14 + shift, -0.06, 0.0505, -0.4, 0.1, 0.66, "table", False)
+    wall = ConstraintNode("wall-ec", "wall", "+y")
+    edge = ConstraintNode("table:+x", "edge", "+x", table_id="table")
+    path_b = (
+        PoseNode("banana-1:wall:p0", "banana-1:wall", 0, Pose6D(-0.10, 0.11, 0.12, math.pi, 0.0, 1.2), 0.9, 0.71),
+        PoseNode("banana-1:wall:p1", "banana-1:wall", 1, Pose6D(-0.10, 0.14, 0.12, math.pi, 0.0, 1.2), 0.8, 0.65),
+    )
+    path_t = (PoseNode("ticket-1:edge:p0", "ticket-1:edge", 0, Pose6D(0.19, -0.06, 0.16, math.pi, 0.1, 0.0), 0.7, 0.5),)
+    grasps = (
+        GraspNode("apple-1:top", "apple-1", "top", None, Pose6D(0.05, 0.02, 0.14, math.pi, 0.0, 0.1),
+                  Pose6D(0.05, 0.02, 0.24, math.pi, 0.0, 0.1), 0.5, 0.93, 0.82, 0.012, 0.012, 0.0),
+        GraspNode("banana-1:wall", "banana-1", "wall", "wall-ec", Pose6D(-0.10, 0.16, 0.12, math.pi, 0.0, 1.2),
+                  Pose6D(-0.10, 0.08, 0.22, math.pi, 0.0, 1.2), 0.7, 0.81, 0.68, 0.11, 0.01, 0.10, path_b),
+        GraspNode("ticket-1:edge", "ticket-1", "edge", "table:+x", Pose6D(0.24, -0.06, 0.06, math.pi, 0.3, 0.0),
+                  Pose6D(0.14, -0.06, 0.2, math.pi, 0.0, 0.0), 0.1, 0.66, 0.55, 0.09, 0.0, 0.09, path_t),
+    )
+    neighbours = (
+        Neighbour("apple-1", "banana-1", "object", -0.011, 0.004, math.hypot(0.011, 0.004)),
+        Neighbour("apple-1", "wall+x", "wall", 0.0, -0.003, 0.003),
+        Neighbour("banana-1", "apple-1", "object", 0.006, -0.002, math.hypot(0.006, 0.002), grasp_id="banana-1:wall"),
+        Neighbour("ticket-1", "table", "table", 0.002, 0.0, 0.002),
+        Neighbour("banana-1", "orange-9", "object", 0.0, 0.009, 0.009),  # an object outside the order
+    )
+    rejected = (
+        RejectedCandidate("apple-1", "wall", "no_constraint"),
+        RejectedCandidate("banana-1", "edge", "path_blocked", ("apple-1", "wall+x"), "table:+x", "slid into apple-1"),
+        RejectedCandidate("ticket-1", "top", "too_large", detail="flat"),
+        RejectedCandidate("apple-1", "edge", "path_blocked", ("orange-9", "table", "lemon-4"), "table:+x"),
+    )
+    return WorldModel(
+        id=sid, created_at=created_at, scene_name="hand-made", order=("apple", "banana"),
+        robot=RobotNode("lwr", "cmap-abc", T_ROBOT_BIN), objects=(apple, banana, ticket),
+        constraints=(wall, edge), neighbours=neighbours, grasps=grasps, rejected=rejected,
+        hir_length=0.13, extras={"note": "test"},
+    )
+
+
+def expected_grasp_nodes(wm: WorldModel) -> list[dict]:
+    return sorted(
+        (
+            {
+                "id": g.id, "object_id": g.object_id, "grasp_type": g.grasp_type, "constraint_id": g.constraint_id,
+                "capability_index": g.capability_index, "mpv_magnitude": g.mpv_magnitude,
+                "neighbourhood_mpv": g.neighbourhood_mpv, "constraint_distance": g.constraint_distance,
+                "vision_score": g.vision_score, "fragility": g.fragility,
+                "grasp_pose": g.grasp_pose.to_dict(), "pregrasp_pose": g.pregrasp_pose.to_dict(),
+                "path": [p.pose.to_dict() for p in g.path],
+            }
+            for g in wm.grasps
+        ),
+        key=lambda d: d["id"],
+    )
+
+
+def state(store: GraphStore) -> tuple:
+    """Everything countable about the database."""
+    rels = store.read_only_query("MATCH ()-[r]->() RETURN label(r), count(*) ORDER BY label(r)")["rows"]
+    return tuple(sorted(store.node_counts().items())), tuple(map(tuple, rels))
+
+
+@pytest.fixture
+def store(tmp_path, catalog):
+    s = GraphStore(tmp_path / "data" / "graph.kuzu", retention=50)
+    s.seed_catalog(catalog.values())
+    yield s
+    s.close()
+
+
+# -- schema and lifecycle -------------------------------------------------------------
+
+
+def test_schema_is_idempotent_and_complete(tmp_path, catalog):
+    assert all(" IF NOT EXISTS " in stmt for stmt in graph_schema.statements())
+    path = database_path(tmp_path / "d")
+    with GraphStore(path) as s:
+        assert s.seed_catalog(catalog.values()) == len(catalog)
+        s.save_world_model(hand_world_model())
+        first = state(s)
+        tables = {r[0] for r in s.read_only_query("CALL show_tables() RETURN name")["rows"]}
+    assert set(graph_schema.node_tables()) | set(graph_schema.rel_tables()) <= tables
+    with GraphStore(path) as s:  # the DDL runs again on an existing database
+        assert state(s) == first
+        assert s.seed_catalog(catalog.values()) == 0  # seeding only fills an empty catalog
+
+
+def test_every_named_query_loads_and_unknown_names_fail():
+    assert "grasp_nodes" in queries.names()
+    for name in queries.names():
+        assert queries.load(name) and "//" not in queries.load(name).splitlines()[0]
+    with pytest.raises(KeyError, match="unknown query"):
+        queries.load("no_such_query")
+    with pytest.raises(KeyError):
+        queries.load("../graph_schema/10_meta_catalog")
+
+
+def test_second_store_on_same_file_is_refused(store):
+    with pytest.raises(StoreError, match="already open"):
+        GraphStore(store.path)
+
+
+def test_directory_path_is_refused(tmp_path):
+    with pytest.raises(StoreError, match="directory"):
+        GraphStore(tmp_path)
+
+
+def test_closed_store_refuses_work(tmp_path):
+    s = GraphStore(tmp_path / "g.kuzu")
+    s.close()
+    s.close()  # twice is fine
+    assert s.closed
+    with pytest.raises(StoreError, match="closed"):
+        s.catalog()
+
+
+def test_persistence_across_reopening(tmp_path, catalog):
+    path = tmp_path / "nested" / "dir" / "graph.kuzu"
+    wm = hand_world_model()
+    with GraphStore(path) as s:
+        s.seed_catalog(catalog.values())
+        s.delete_entry("book")
+        s.save_world_model(wm)
+        s.save_order({"id": "o-1", "state": "running", "items": [{"type": "apple", "quantity": 1}]})
+        assert s.append_event("o-1", "queued", {"n": 1}) == 1
+        assert s.append_event("o-1", "running", {"n": 2}) == 2
+        s.record_attempt({"id": "a-1", "order_id": "o-1", "object_id": "apple-1", "grasp_id": "apple-1:top",
+                          "snapshot_id": wm.id, "grasp_type": "top", "outcome": "success"})
+    with GraphStore(path) as s:
+        assert "book" not in s.catalog() and "apple" in s.catalog()
+        assert s.grasp_nodes(wm.id) == expected_grasp_nodes(wm)
+        assert [x["id"] for x in s.list_snapshots()] == [wm.id]
+        assert s.get_order("o-1")["items"] == [{"type": "apple", "quantity": 1}]
+        assert [e["seq"] for e in s.events("o-1")] == [1, 2]
+        assert s.append_event("o-1", "delivered") == 3  # the counter survives
+        assert [a["id"] for a in s.attempts("o-1")] == ["a-1"]
+        s.save_world_model(hand_world_model("wm-2"))
+        assert [x["id"] for x in s.list_snapshots()] == ["wm-2", wm.id]  # insertion order survives
+
+
+# -- catalog ----------------------------------------------------------------------------
+
+
+def test_catalog_crud(store, catalog):
+    assert store.catalog() == dict(catalog)
+    assert store.get_entry("apple") == catalog["apple"]
+    with pytest.raises(NotFoundError):
+        store.get_entry("durian")
+    with pytest.raises(ConflictError):
+        store.create_entry(catalog["apple"])
+    durian = CatalogEntry(type="durian", shape="ellipsoid", dimensions=(0.25, 0.2, 0.2), mass=1.5,
+                          fragility=0.2, max_force=50.0, grasp_types=("top",))
+    assert store.create_entry(durian) == durian
+    assert store.get_entry("durian") == durian
+    heavier = durian.model_copy(update={"mass": 2.0, "grasp_types": ("top", "wall")})
+    assert store.update_entry("durian", heavier) == heavier
+    assert store.get_entry("durian") == heavier
+    with pytest.raises(ValidationError, match="does not match") as exc:
+        store.update_entry("apple", heavier)
+    assert exc.value.field == "type"
+    with pytest.raises(NotFoundError):
+        store.update_entry("kiwi", heavier.model_copy(update={"type": "kiwi"}))
+    store.delete_entry("durian")
+    with pytest.raises(NotFoundError):
+        store.get_entry("durian")
+    with pytest.raises(NotFoundError):
+        store.delete_entry("durian")
+    assert store.catalog() == dict(catalog)
+
+
+def test_catalog_entries_as_documents_are_validated(store):
+    doc = {"type": "kiwi", "shape": "sphere", "dimensions": [0.05, 0.05, 0.05], "mass": 0.08,
+           "fragility": 0.4, "max_force": 15.0, "grasp_types": ["top"]}
+    assert store.create_entry(doc).type == "kiwi"
+    with pytest.raises(CatalogError) as exc:
+        store.create_entry({**doc, "type": "plum", "mass": -1})
+    assert exc.value.field == "mass"
+    assert "plum" not in store.catalog()
+
+
+def test_deleting_an_entry_keeps_past_snapshots(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    store.delete_entry("apple")
+    nodes = store.snapshot(wm.id)["nodes"]
+    assert any(n["label"] == "Object" and n["properties"].get("type") == "apple" for n in nodes)
+    assert "catalog/apple" not in {n["id"] for n in nodes}
+
+
+# -- world models -------------------------------------------------------------------------
+
+
+def test_grasp_nodes_round_trip(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    assert store.grasp_nodes(wm.id) == expected_grasp_nodes(wm)
+
+
+def test_neighbours_round_trip(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    for o in wm.objects:
+        got = store.neighbours(wm.id, o.id)
+        want = [
+            {"object_id": n.object_id, "neighbour_id": n.neighbour_id, "kind": n.kind, "mpv_x": n.mpv_x,
+             "mpv_y": n.mpv_y, "magnitude": n.magnitude, "grasp_id": n.grasp_id}
+            for n in wm.neighbours if n.object_id == o.id
+        ]
+        assert sorted(got, key=lambda d: d["neighbour_id"]) == sorted(want, key=lambda d: d["neighbour_id"])
+        assert [d["magnitude"] for d in got] == sorted((d["magnitude"] for d in got), reverse=True)
+    with pytest.raises(NotFoundError):
+        store.neighbours(wm.id, "plum-1")
+    with pytest.raises(NotFoundError):
+        store.neighbours("wm-none", "apple-1")
+
+
+def test_rejected_round_trip(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    assert store.rejected(wm.id) == [
+        {"object_id": r.object_id, "grasp_type": r.grasp_type, "reason": r.reason, "blocking": list(r.blocking),
+         "constraint_id": r.constraint_id, "detail": r.detail}
+        for r in wm.rejected
+    ]
+
+
+def test_path_is_a_via_chain_from_object_to_grasp(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    for g in wm.grasps:
+        chain = store.grasp_path(wm.id, g.id)
+        assert [p["id"] for p in chain] == [p.id for p in g.path]
+        assert [p["reachability_index"] for p in chain] == [p.reachability_index for p in g.path]
+
+
+def test_snapshot_for_display(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    snap = store.snapshot(wm.id)
+    assert (snap["id"], snap["created_at"], snap["scene_name"], snap["order"]) == (
+        wm.id, wm.created_at, wm.scene_name, list(wm.order))
+    labels = {}
+    for n in snap["nodes"]:
+        labels[n["label"]] = labels.get(n["label"], 0) + 1
+    # objects: 3 of the world model + orange-9 and lemon-4 that only relations refer to;
+    # constraints: wall-ec, table:+x and the obstacles wall+x and table
+    assert labels == {"Snapshot": 1, "Robot": 1, "Object": 5, "Grasp": 3, "Pose": 3, "RejectedCandidate": 4,
+                      "Constraint": 4, "CatalogEntry": 3}
+    by_id = {n["id"]: n for n in snap["nodes"]}
+    p = f"{wm.id}/"
+    assert by_id[p + "orange-9"]["properties"] == {"uid": p + "orange-9", "id": "orange-9", "snapshot_id": wm.id,
+                                                   "modelled": False}
+    assert by_id[p + "apple-1"]["properties"]["modelled"] is True
+    assert by_id[p + "table"]["properties"]["usable"] is False and by_id[p + "table"]["properties"]["kind"] == "table"
+    assert by_id[p + "wall-ec"]["properties"]["usable"] is True
+    ids = {n["id"] for n in snap["nodes"]}
+    assert len(ids) == len(snap["nodes"])
+    rels = {(r["from"], r["type"], r["to"]) for r in snap["relations"]}
+    assert len(rels) == len(snap["relations"])  # no duplicates
+    assert all(r["from"] in ids and r["to"] in ids for r in snap["relations"])
+    chain = [(p + "banana-1", "VIA", p + "banana-1:wall:p0"), (p + "banana-1:wall:p0", "VIA", p + "banana-1:wall:p1"),
+             (p + "banana-1:wall:p1", "VIA", p + "banana-1:wall")]
+    assert set(chain) <= rels
+    assert (p + "banana-1:wall", "USES", p + "wall-ec") in rels
+    assert (p + "ticket-1:edge", "USES", p + "table:+x") in rels
+    assert (p + "apple-1", "NEIGHBOUR", p + "wall+x") in rels
+    assert (p + "ticket-1", "NEIGHBOUR", p + "table") in rels
+    assert (p + "apple-1", "INSTANCE_OF", "catalog/apple") in rels
+    assert (wm.id, "SNAPSHOT_HAS_ROBOT", p + "robot") in rels
+    blocked = {(r["from"], r["to"], r["properties"]["idx"]) for r in snap["relations"] if r["type"] == "BLOCKED_BY"}
+    assert blocked == {(p + "rejected/1", p + "apple-1", 0), (p + "rejected/1", p + "wall+x", 1),
+                       (p + "rejected/3", p + "orange-9", 0), (p + "rejected/3", p + "table", 1),
+                       (p + "rejected/3", p + "lemon-4", 2)}
+    assert (p + "banana-1", "NEIGHBOUR", p + "orange-9") in rels
+    counts = {}
+    for _, t, _ in rels:
+        counts[t] = counts.get(t, 0) + 1
+    assert counts["NEIGHBOUR"] == 5 and counts["HAS_GRASP"] == 3 and counts["REACHABLE"] == 6
+    assert counts["ROBOT_SEES"] == 3 and counts["REJECTED"] == 4 and counts["VIA"] == 5
+
+
+def test_robot_sees_objects_at_their_pose_in_the_robot_frame(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    T_robot_bin = np.asarray(T_ROBOT_BIN).reshape(4, 4)
+    sees = {r["to"]: r["properties"] for r in store.snapshot(wm.id)["relations"] if r["type"] == "ROBOT_SEES"}
+    for o in wm.objects:
+        T = T_robot_bin @ planar_transform(o.x, o.y, o.z, o.yaw)
+        got = sees[f"{wm.id}/{o.id}"]
+        np.testing.assert_allclose([got["x"], got["y"], got["z"]], T[:3, 3], atol=1e-12)
+        np.testing.assert_allclose([got["roll"], got["pitch"], got["yaw"]], rpy_from_matrix(T[:3, :3]), atol=1e-12)
+
+
+def test_snapshots_with_the_same_object_ids_coexist(store):
+    a, b = hand_world_model("wm-a"), hand_world_model("wm-b", shift=0.01)
+    store.save_world_model(a)
+    store.save_world_model(b)
+    assert store.grasp_nodes("wm-a") == expected_grasp_nodes(a)
+    assert store.grasp_nodes("wm-b") == expected_grasp_nodes(b)
+    xs = store.read_only_query(
+        "MATCH (o:Object) WHERE o.id = $id RETURN o.snapshot_id, o.x ORDER BY o.snapshot_id", {"id": "apple-1"}
+    )["rows"]
+    assert xs == [["wm-a", 0.05], ["wm-b", 0.05 + 0.01]]
+
+
+def test_synthetic_world_models_round_trip(store):
+    for seed in range(3):
+        wm = synthetic_world_model(12, seed=seed)
+        store.save_world_model(wm)
+        assert store.grasp_nodes(wm.id) == expected_grasp_nodes(wm)
+        assert len(store.rejected(wm.id)) == len(wm.rejected)
+
+
+def test_a_world_model_without_grasps_or_relations(store):
+    wm = hand_world_model()
+    bare = WorldModel(id="bare", created_at=1.0, scene_name="empty", order=(), robot=wm.robot,
+                      objects=wm.objects[:1], constraints=(), neighbours=(), grasps=(), rejected=())
+    store.save_world_model(bare)
+    assert store.grasp_nodes("bare") == []
+    assert store.rejected("bare") == []
+    assert store.neighbours("bare", "apple-1") == []
+    assert store.list_snapshots()[0]["order"] == []
+
+
+def test_list_snapshots_newest_first(store):
+    for k in range(4):
+        store.save_world_model(hand_world_model(f"wm-{k}", created_at=100.0 + k))
+    listed = store.list_snapshots()
+    assert [x["id"] for x in listed] == ["wm-3", "wm-2", "wm-1", "wm-0"]
+    assert listed[0] == {"id": "wm-3", "created_at": 103.0, "scene_name": "hand-made", "order": ["apple", "banana"],
+                         "n_objects": 3, "n_grasps": 3, "n_rejected": 4}
+    assert [x["id"] for x in store.list_snapshots(limit=2)] == ["wm-3", "wm-2"]
+    with pytest.raises(ValidationError):
+        store.list_snapshots(limit=0)
+
+
+def test_unknown_and_duplicate_snapshots(store):
+    store.save_world_model(hand_world_model())
+    with pytest.raises(ConflictError):
+        store.save_world_model(hand_world_model())
+    for call in (store.grasp_nodes, store.rejected, store.snapshot):
+        with pytest.raises(NotFoundError):
+            call("wm-none")
+
+
+def test_retention_keeps_the_newest(tmp_path, catalog):
+    with GraphStore(tmp_path / "g.kuzu", retention=3) as s:
+        s.seed_catalog(catalog.values())
+        for k in range(6):
+            s.save_world_model(hand_world_model(f"wm-{k}"))
+        assert [x["id"] for x in s.list_snapshots()] == ["wm-5", "wm-4", "wm-3"]
+        assert s.snapshot_ids() == ["wm-3", "wm-4", "wm-5"]
+        with pytest.raises(NotFoundError):
+            s.grasp_nodes("wm-0")
+        counts = s.node_counts()
+        # nothing of the deleted snapshots is left behind
+        assert (counts["Snapshot"], counts["Robot"], counts["Object"], counts["Grasp"], counts["Pose"],
+                counts["RejectedCandidate"], counts["Constraint"]) == (3, 3, 15, 9, 9, 12, 12)
+        orphans = s.read_only_query(
+            "MATCH (n:Object:Grasp:Pose:Constraint:RejectedCandidate:Robot) WHERE NOT n.snapshot_id IN $ids "
+            "RETURN count(*)", {"ids": s.snapshot_ids()})
+        assert orphans["rows"] == [[0]]
+
+
+def test_retention_keeps_snapshots_of_unfinished_orders(tmp_path, catalog):
+    with GraphStore(tmp_path / "g.kuzu", retention=2) as s:
+        s.seed_catalog(catalog.values())
+        s.save_world_model(hand_world_model("wm-0"))
+        s.save_order({"id": "o-1", "state": "running", "items": []})
+        s.record_attempt({"id": "a-1", "order_id": "o-1", "object_id": "apple-1", "grasp_id": "apple-1:top",
+                          "snapshot_id": "wm-0", "grasp_type": "top", "outcome": "slipped"})
+        for k in range(1, 4):
+            s.save_world_model(hand_world_model(f"wm-{k}"))
+        assert s.snapshot_ids() == ["wm-0", "wm-2", "wm-3"]  # wm-0 is pinned, wm-1 went
+        assert s.grasp_nodes("wm-0") == expected_grasp_nodes(hand_world_model("wm-0"))
+        s.save_order({"id": "o-1", "state": "failed", "items": [], "reason": "no option left"})
+        s.save_world_model(hand_world_model("wm-4"))
+        assert s.snapshot_ids() == ["wm-3", "wm-4"]
+        attempt = s.attempts("o-1")[0]  # the attempt stays, its links went with the snapshot
+        assert attempt["snapshot_id"] == "wm-0"
+        assert s.read_only_query("MATCH (a:Attempt)-[r]->() RETURN count(r)")["rows"] == [[0]]
+
+
+def test_retention_pins_survive_reopening(tmp_path, catalog):
+    path = tmp_path / "g.kuzu"
+    with GraphStore(path, retention=5) as s:
+        s.seed_catalog(catalog.values())
+        s.save_world_model(hand_world_model("wm-0"))
+        s.save_order({"id": "o-1", "state": "running", "items": []})
+        s.record_attempt({"id": "a-1", "order_id": "o-1", "snapshot_id": "wm-0"})
+        s.save_world_model(hand_world_model("wm-1"))
+    with GraphStore(path, retention=1) as s:  # a smaller retention applies at start
+        assert s.snapshot_ids() == ["wm-0", "wm-1"]
+        s.save_world_model(hand_world_model("wm-2"))
+        assert s.snapshot_ids() == ["wm-0", "wm-2"]
+
+
+def test_failed_validation_stores_nothing(store):
+    store.save_world_model(hand_world_model("wm-0"))
+    before = state(store)
+    wm = hand_world_model("wm-bad")
+    bad_grasp = wm.grasps[0].__class__(**{**wm.grasps[0].__dict__, "object_id": "plum-1"})
+    cases = [
+        (WorldModel(**{**wm.__dict__, "grasps": (bad_grasp, *wm.grasps[1:])}), "grasps[0].object_id"),
+        (WorldModel(**{**wm.__dict__, "objects": wm.objects + wm.objects[:1]}), "objects[3].id"),
+        (WorldModel(**{**wm.__dict__, "objects": (wm.objects[0].__class__(**{**wm.objects[0].__dict__, "x": math.nan}),
+                                                  *wm.objects[1:])}), "objects[0].x"),
+        (WorldModel(**{**wm.__dict__, "neighbours": (Neighbour("apple-1", "apple-1", "object", 0, 0, 0),)}),
+         "neighbours[0].neighbour_id"),
+        (WorldModel(**{**wm.__dict__, "neighbours": (Neighbour("plum-1", "apple-1", "object", 0, 0, 0),)}),
+         "neighbours[0].object_id"),
+        (WorldModel(**{**wm.__dict__, "id": "a/b"}), "id"),
+        (WorldModel(**{**wm.__dict__, "robot": RobotNode("lwr", "m", (1.0,) * 15)}), "robot.T_robot_bin"),
+        (WorldModel(**{**wm.__dict__, "extras": {"x": math.inf}}), "extras"),
+    ]
+    for bad, field in cases:
+        with pytest.raises(ValidationError) as exc:
+            store.save_world_model(bad)
+        assert exc.value.field == field
+    assert state(store) == before
+    assert store.snapshot_ids() == ["wm-0"]
+
+
+def test_a_failure_inside_the_transaction_stores_nothing(store, monkeypatch):
+    store.save_world_model(hand_world_model("wm-0"))
+    before = state(store)
+    original = GraphStore._exec
+
+    def failing(self, name, params=None):
+        if name == "save_rejected":  # after snapshot, objects, constraints, grasps ... were written
+            raise StoreError("disk on fire")
+        return original(self, name, params)
+
+    monkeypatch.setattr(GraphStore, "_exec", failing)
+    with pytest.raises(StoreError, match="disk on fire"):
+        store.save_world_model(hand_world_model("wm-1"))
+    monkeypatch.setattr(GraphStore, "_exec", original)
+    assert state(store) == before
+    assert store.snapshot_ids() == ["wm-0"]
+    store.save_world_model(hand_world_model("wm-1"))  # nothing was left behind to collide with
+    assert store.grasp_nodes("wm-1") == expected_grasp_nodes(hand_world_model("wm-1"))
+
+
+def test_concurrent_use_from_several_threads(store):
+    errors: list[BaseException] = []
+
+    def worker(k: int) -> None:
+        try:
+            for j in range(4):
+                wm = synthetic_world_model(6, seed=100 * k + j, snapshot_id=f"t{k}-{j}")
+                store.save_world_model(wm)
+                assert store.grasp_nodes(wm.id) == expected_grasp_nodes(wm)
+                store.read_only_query("MATCH (o:Object) RETURN count(*)")
+                store.append_event("o-shared", "tick", {"k": k, "j": j})
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    store.save_order({"id": "o-shared", "state": "running", "items": []})
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert len(store.snapshot_ids()) == 16
+    assert [e["seq"] for e in store.events("o-shared")] == list(range(1, 17))
+
+
+# -- orders, events, attempts ---------------------------------------------------------------
+
+
+def test_orders_round_trip_and_listing(store):
+    doc = {"id": "o-1", "state": "queued", "items": [{"type": "apple", "quantity": 2}], "reason": None,
+           "created_at": 10.0, "data": {"by": "shop"}, "plan": None, "attempts": [], "cancel_requested": False,
+           "step": np.int64(3)}
+    a = store.save_order(doc)
+    assert a == {**doc, "step": 3, "updated_at": a["updated_at"], "last_seq": 0}  # other fields come back as given
+    store.save_order({"id": "o-2", "state": "running", "items": [], "created_at": 20.0})
+    store.save_order({"id": "o-3", "state": "completed", "items": [], "created_at": 5.0})
+    assert [o["id"] for o in store.list_orders()] == ["o-3", "o-1", "o-2"]
+    assert [o["id"] for o in store.list_orders(newest_first=True)] == ["o-2", "o-1", "o-3"]
+    assert [o["id"] for o in store.list_orders(["queued", "running"])] == ["o-1", "o-2"]
+    assert [o["id"] for o in store.list_orders(["queued", "running"], newest_first=True, limit=1)] == ["o-2"]
+    assert store.list_orders([]) == []
+    store.append_event("o-1", "queued")
+    b = store.save_order({"id": "o-1", "state": "failed", "items": [{"type": "apple", "quantity": 2}],
+                          "reason": "every item had three attempts", "updated_at": 99.0, "last_seq": 42})
+    assert (b["created_at"], b["updated_at"], b["last_seq"], b["reason"]) == (
+        10.0, 99.0, 1, "every item had three attempts")
+    assert "plan" not in b  # a save replaces the whole document
+    assert store.get_order("o-1") == b
+    with pytest.raises(NotFoundError):
+        store.get_order("o-9")
+
+
+@pytest.mark.parametrize(
+    ("order", "field"),
+    [
+        ({"state": "queued"}, "id"),
+        ({"id": "o", "state": ""}, "state"),
+        ({"id": "o", "state": "queued", "colour": math.inf}, "colour"),
+        ({"id": "o", "state": "queued", "items": [math.nan]}, "items"),
+        ({"id": "o", "state": "queued", "data": {"x": object()}}, "data"),
+        ({"id": "o", "state": "queued", "created_at": "yesterday"}, "created_at"),
+    ],
+)
+def test_bad_orders_are_refused(store, order, field):
+    with pytest.raises(ValidationError) as exc:
+        store.save_order(order)
+    assert exc.value.field == field
+    assert store.list_orders() == []
+
+
+def test_events_have_monotonic_seq_per_order(store):
+    store.save_order({"id": "o-1", "state": "queued", "items": []})
+    store.save_order({"id": "o-2", "state": "queued", "items": []})
+    assert [store.append_event("o-1", "k", {"i": i}, ts=float(i)) for i in range(3)] == [1, 2, 3]
+    assert store.append_event("o-2", "k") == 1
+    got = store.events("o-1")
+    assert got == [{"seq": i + 1, "kind": "k", "ts": float(i), "data": {"i": i}} for i in range(3)]
+    assert [e["seq"] for e in store.events("o-1", after_seq=2)] == [3]
+    assert store.events("o-1", after_seq=3) == []
+    assert store.get_order("o-1")["last_seq"] == 3
+    with pytest.raises(NotFoundError):
+        store.append_event("o-9", "k")
+    with pytest.raises(NotFoundError):
+        store.events("o-9")
+    with pytest.raises(ValidationError):
+        store.events("o-1", after_seq=-1)
+    with pytest.raises(ValidationError):
+        store.append_event("o-1", "k", {"x": math.nan})
+
+
+def test_attempts_are_tied_to_order_grasp_and_snapshot(store):
+    wm = hand_world_model()
+    store.save_world_model(wm)
+    store.save_order({"id": "o-1", "state": "running", "items": []})
+    attempt = {"id": "a-1", "order_id": "o-1", "object_id": "banana-1", "grasp_id": "banana-1:wall",
+               "snapshot_id": wm.id, "grasp_type": "wall", "outcome": "pending", "stiffness": {"level": "low",
+               "value": 0.2}, "started_at": 5.0, "ended_at": None, "detail": "", "cycle_s": 4.2}
+    store.record_attempt(attempt)
+    store.record_attempt({**attempt, "outcome": "success", "ended_at": 9.0})  # the outcome arrives later
+    store.record_attempt({"id": "a-2", "order_id": "o-1", "object_id": "apple-1", "grasp_id": None,
+                          "snapshot_id": wm.id, "outcome": "unreachable", "stiffness": "medium", "started_at": 10.0})
+    assert store.attempts("o-1") == [{**attempt, "outcome": "success", "ended_at": 9.0},
+                                     {"id": "a-2", "order_id": "o-1", "object_id": "apple-1", "grasp_id": None,
+                                      "snapshot_id": wm.id, "outcome": "unreachable", "stiffness": "medium",
+                                      "started_at": 10.0}]
+    links = store.read_only_query(
+        "MATCH (o:CustomerOrder)-[:ORDER_HAS_ATTEMPT]->(a:Attempt) "
+        "OPTIONAL MATCH (a)-[:ATTEMPT_USES_GRASP]->(g:Grasp) "
+        "OPTIONAL MATCH (a)-[:ATTEMPT_ON_SNAPSHOT]->(s:Snapshot) "
+        "OPTIONAL MATCH (a)-[:ATTEMPT_TARGETS]->(t:Object) "
+        "RETURN o.id, a.id, a.outcome, a.stiffness_level, a.stiffness_value, g.uid, s.id, t.uid ORDER BY a.id")
+    assert links["rows"] == [
+        ["o-1", "a-1", "success", "low", 0.2, f"{wm.id}/banana-1:wall", wm.id, f"{wm.id}/banana-1"],
+        ["o-1", "a-2", "unreachable", "medium", None, None, wm.id, f"{wm.id}/apple-1"],
+    ]
+    with pytest.raises(NotFoundError):
+        store.record_attempt({"id": "a-3", "order_id": "o-9"})
+    with pytest.raises(ValidationError) as exc:
+        store.record_attempt({"id": "a-3", "order_id": "o-1", "stiffness": [1]})
+    assert exc.value.field == "stiffness"
+    with pytest.raises(NotFoundError):
+        store.attempts("o-9")
+
+
+def test_health_and_counts(store):
+    store.save_world_model(hand_world_model())
+    h = store.health()
+    assert h["ok"] is True and h["snapshots"] == 1 and h["schema_version"] == graph_schema.SCHEMA_VERSION
+    assert store.node_counts()["Object"] == 5
+    store.close()
+    assert store.health()["ok"] is False
+
+
+def test_the_store_checkpoints_its_write_ahead_log(tmp_path, catalog):
+    path = tmp_path / "graph.kuzu"
+    wal = tmp_path / "graph.kuzu.wal"
+    with GraphStore(path, checkpoint_bytes=1) as s:
+        s.seed_catalog(catalog.values())
+        s.save_world_model(hand_world_model())
+        assert not wal.exists() or wal.stat().st_size == 0
+    with GraphStore(path, checkpoint_bytes=1 << 40) as s:
+        s.save_world_model(hand_world_model("wm-2"))
+        assert wal.stat().st_size > 0  # below the threshold the log is left alone
+    assert not wal.exists() or wal.stat().st_size == 0  # close() checkpoints
+    with GraphStore(path) as s:
+        assert s.snapshot_ids() == ["wm-1", "wm-2"]
+
+
+CHILD = """
+import sys
+from service.graph import GraphStore
+s = GraphStore(sys.argv[1])
+s.save_order({"id": "o-1", "state": "running", "items": []})
+k = 0
+while True:
+    k = s.append_event("o-1", "tick", {"k": k})
+    print(k, flush=True)
+"""
+
+
+def test_committed_writes_survive_a_kill(tmp_path):
+    path = tmp_path / "graph.kuzu"
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        acknowledged = 0
+        while acknowledged < 50:
+            line = child.stdout.readline()
+            assert line, "the writer died"
+            acknowledged = int(line)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        child.stdout.close()
+    with GraphStore(path) as s:  # the write-ahead log is replayed
+        seqs = [e["seq"] for e in s.events("o-1")]
+        assert seqs == list(range(1, len(seqs) + 1)) and len(seqs) >= acknowledged
+        assert s.get_order("o-1")["last_seq"] == len(seqs)
+
+
+def test_a_database_of_another_layout_is_refused(tmp_path):
+    path = tmp_path / "graph.kuzu"
+    with GraphStore(path) as s:
+        s._exec("meta_set", {"key": "schema", "value": "0/0000"})
+    with pytest.raises(StoreError, match="another table layout"):
+        GraphStore(path)
+    with pytest.raises(StoreError, match="another table layout"):  # and the path is free again
+        GraphStore(path)

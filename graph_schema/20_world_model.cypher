@@ -87,6 +87,7 @@ CREATE NODE TABLE IF NOT EXISTS Grasp(
     capability_index DOUBLE,
     mpv_magnitude DOUBLE,
     neighbourhood_mpv DOUBLE,
+    clutter_mpv DOUBLE,
     constraint_distance DOUBLE,
     path_length INT64,
     PRIMARY KEY (uid)

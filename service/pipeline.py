@@ -112,7 +112,7 @@ class Planner:
         entries = []
         for r in rank_grasps(grasps, ranking, epsilon=self.config.mpv_epsilon):
             g = by_id[r.grasp_id]
-            s = decide_stiffness(g["vision_score"], g["fragility"], g["neighbourhood_mpv"], self.hand, self.config.stiffness)
+            s = decide_stiffness(g["vision_score"], g["fragility"], g["clutter_mpv"], self.hand, self.config.stiffness)
             entries.append(
                 {
                     "rank": r.rank,
@@ -133,17 +133,23 @@ class Planner:
         return entries
 
     def plan_fingers(self, wm: WorldModel, scene: ResolvedScene, entries: list[dict], view: DepthView) -> None:
-        """Fill ``finger_plan`` of the top grasps when the bin is full or a neighbour is deep."""
+        """Fill ``finger_plan`` of the top grasps when the bin is full, a neighbour is deep
+        (paper Section II-D) or, beyond the paper, the hand would reach into a bin wall
+        by more than ``config.finger_wall_depth``."""
         from service.planning.fingers import plan_finger_positions, should_invoke
 
         worst: dict[str, float] = {}
+        walled: set[str] = set()
+        wall_depth = self.config.finger_wall_depth
         for n in wm.neighbours:
             if n.grasp_id is None:
                 worst[n.object_id] = max(worst.get(n.object_id, 0.0), n.magnitude)
+                if n.kind == "wall" and wall_depth is not None and n.magnitude > wall_depth:
+                    walled.add(n.object_id)
         for e in entries:
             if e["grasp_type"] != "top":
                 continue
-            if not should_invoke(
+            if e["object_id"] not in walled and not should_invoke(
                 view.bin_fill,
                 worst.get(e["object_id"], 0.0),
                 self.hand.hir_length,
@@ -165,6 +171,7 @@ class Planner:
                 support_height=o.support_height,
                 grasp_yaw=grasp_yaw,
                 hand=self.hand,
+                hand_xy=(pose["x"], pose["y"]),
             )
             e["finger_plan"] = fp.to_dict()
             if fp.rotation:
@@ -196,6 +203,7 @@ def grasp_record(g: GraspNode) -> dict:
         "capability_index": g.capability_index,
         "mpv_magnitude": g.mpv_magnitude,
         "neighbourhood_mpv": g.neighbourhood_mpv,
+        "clutter_mpv": g.clutter_mpv,
         "constraint_distance": g.constraint_distance,
         "vision_score": g.vision_score,
         "fragility": g.fragility,

@@ -63,7 +63,9 @@ def generate_bin(
         coverage: (low, high) share of the inner floor the footprints cover.
         catalog: types to draw from; default the shipped catalog.
         inner_size: bin inner length, width, wall height (m).
-        order_size: ordered items, drawn from the objects without replacement.
+        order_size: ordered items, drawn without replacement from the objects the cell
+            can grasp in principle (a top or wall grasp type: the generated cell has a
+            wall constraint but no table, so an edge-only ticket is never ordered).
         types: restrict the draw to these types (default: all of the catalog).
         gap: smallest free gap between footprints and to the walls (m).
         resolution: grid cell of the placement map (m).
@@ -192,7 +194,10 @@ def _document(rng, seed, placed, cat, inner_size, wall_thickness, bin_pose, orde
         if vision_scores is not None:
             o["vision_score"] = round(float(rng.uniform(*vision_scores)), 3)
         objects.append(o)
-    order_idx = rng.choice(len(objects), size=order_size, replace=False) if order_size else []
+    # the cell has a wall constraint and no table: order only what it can serve in principle
+    usable = [i for i, o in enumerate(objects) if set(cat[o["type"]].grasp_types) & {"top", "wall"}]
+    k = min(order_size, len(usable))
+    order_idx = [usable[int(j)] for j in rng.choice(len(usable), size=k, replace=False)] if k else []
     covered = sum(footprint_area(cat[o["type"]]) for o in objects) / (inner_size[0] * inner_size[1])
     return {
         "name": name or f"exp3-gen-{seed}",

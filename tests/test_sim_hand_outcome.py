@@ -430,7 +430,7 @@ def test_unreachable_and_colliding_grasps_are_failed_outcomes():
     _, _, ex = cell(w)
     far = ex.execute(top(0.26, 0.0, 0.036, LOW))
     assert far.reason == "unreachable" and not far.success
-    hug = ex.execute(top(0.0, 0.17, 0.036, LOW))  # a finger lands on the +y wall first
+    hug = ex.execute(top(0.0, 0.17, 0.036, HIGH))  # a stiff finger lands on the +y wall first
     assert hug.reason == "finger_blocked" and "wall+y" in hug.detail
     # a pregrasp low beside the +y wall puts the palm into it
     crash = ex.execute(GraspCommand("x", "top", tcp_down(0.0, 0.17, 0.036), tcp_down(0.0, 0.185, 0.06)))
@@ -539,3 +539,14 @@ def test_typical_pick_cycle_time_is_seconds():
     assert phases["transfer"] > 0.5 and phases["pregrasp"] > 0.2
     assert math.isclose(sum(d for _, d in ex.log.phases), out.duration_s)
 
+
+
+def test_a_compliant_finger_slides_down_along_a_wall():
+    # a finger 1.1 cm past the +y wall's inner face: deflected at low stiffness, blocked when stiff
+    w = make_world(body("apple", "apple", 0.0, 0.17))
+    _, _, ex = cell(w)
+    assert ex.execute(top(0.0, 0.17, 0.036, LOW)).reason == "delivered"
+    w = make_world(body("apple", "apple", 0.0, 0.17))
+    _, _, ex = cell(w)
+    out = ex.execute(top(0.0, 0.17, 0.036, HIGH))
+    assert out.reason == "finger_blocked" and "wall+y" in out.detail

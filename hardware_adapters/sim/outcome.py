@@ -12,8 +12,10 @@ width at the fingertip positions of the hand geometry, metacarpal opening includ
 R1  Fingertip height. The fingertips descend to the commanded TCP height, but not
     below the target's support surface plus ``support_clearance`` (the impedance
     controller stops at the floor or table).
-R2  Fixed obstacles. A fingertip over a bin wall, or over a table higher than the
-    fingertip height, is blocked at any stiffness -> ``finger_blocked``.
+R2  Fixed obstacles. A fingertip reaching past a bin wall's inner face by at most
+    ``wall_deflect_gain * (1 - s)`` is deflected and slides down along the face (the
+    compliant finger bends); farther, or over a table higher than the fingertip
+    height, it is blocked at any stiffness -> ``finger_blocked``.
 R3  Compliance. A fingertip landing on a neighbour (whose top is above the fingertip
     height) slides off it, without moving it, when the surface under the finger is
     steep enough for the finger's stiffness: on a round neighbour (sphere, ellipsoid,
@@ -127,6 +129,8 @@ class OutcomeParams:
             fruit gives a little), m.
         capture_gain: compliant capture tolerance at stiffness 0 (R6), m.
         deflect_gain: overlap with a box's edge a finger slides off at stiffness 0 (R3), m.
+        wall_deflect_gain: reach past a wall's inner face a finger slides down along at
+            stiffness 0 (R2), m.
         slide_angle_low, slide_angle_high: the steepest slope (rad) a finger stands on
             at stiffness 0 and 1; steeper, it slides off a round neighbour (R3).
         min_engagement: fingertips at least this far below the object's top (R7), m.
@@ -162,6 +166,7 @@ class OutcomeParams:
     clutter_slack: float = 0.003
     capture_gain: float = 0.025
     deflect_gain: float = 0.012
+    wall_deflect_gain: float = 0.03
     slide_angle_low: float = math.radians(20.0)
     slide_angle_high: float = math.radians(90.0)
     min_engagement: float = 0.005
@@ -221,6 +226,11 @@ class OutcomeParams:
             return self.deflect_gain * (1.0 - s)
         theta = self.slide_angle_low + (self.slide_angle_high - self.slide_angle_low) * s
         return max(0.0, radius + 0.5 * finger_width - radius * math.sin(min(theta, 0.5 * math.pi)))
+
+    def wall_deflect_tolerance(self, s: float) -> float:
+        """R2: how far (m) a fingertip may reach past a wall's inner face and still be
+        deflected down along it at stiffness ``s``."""
+        return self.wall_deflect_gain * (1.0 - float(np.clip(s, 0.0, 1.0)))
 
     def pushable_mass(self, s: float) -> float:
         """R4: largest mass (kg) a finger pushes aside at stiffness ``s`` (0 below piercing)."""
@@ -643,6 +653,10 @@ def fingertip_height(world: SimWorld, T_bin_tcp: np.ndarray, target: str | None,
     return max(z, base + params.support_clearance)
 
 
+_WALL_INWARD = {"+x": np.array([-1.0, 0.0]), "-x": np.array([1.0, 0.0]),
+                "+y": np.array([0.0, -1.0]), "-y": np.array([0.0, 1.0])}
+
+
 def finger_landing(
     world: SimWorld,
     T_bin_tcp: np.ndarray,
@@ -658,7 +672,11 @@ def finger_landing(
     moved: list[str] = []
     for i, tip in enumerate(fingertip_discs(geometry, T_bin_tcp, opening_deg)):
         ex, wid = _wall_excess(world, tip)
-        if ex > 0.0:
+        if ex > 0.0 and ex <= params.wall_deflect_tolerance(stiffness):
+            tip = tip + ex * _WALL_INWARD[wid[-2:]]  # slides down along the wall's inner face
+            events.append(FingerEvent(i, wid, ex, "deflected"))
+            ex, wid = _wall_excess(world, tip)
+        if ex > 1e-9:
             events.append(FingerEvent(i, wid, ex, "blocked"))
             return DescentResult(True, tuple(events), tuple(moved), z, world.inner_size[2],
                                  f"finger {i} landed on {wid}")

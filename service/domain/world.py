@@ -106,6 +106,7 @@ class GraspNode:
     neighbourhood_mpv: float
     constraint_distance: float
     path: tuple[PoseNode, ...] = ()
+    clutter_mpv: float = 0.0  # MPV of the object neighbours only (walls and tables cannot be pushed), m
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,10 @@ class PlannerConfig:
             (m): keeps Algorithm 1's division finite and makes a zero-MPV grasp
             outrank an otherwise equal one with a larger MPV.
         collision_tolerance: overlap (m) below which two footprints are not in contact.
+        finger_fill_threshold, finger_mpv_fraction: triggers of the finger position
+            planner (bin fill; a neighbour's MPV over the HIR length).
+        finger_wall_depth: the finger position planner also runs when the hand would
+            reach into a bin wall deeper than this (m); None turns this trigger off.
         off_centre_margin: a top grasp shifted away from a wall keeps this much (m) of
             the gap between object and fingertip.
     """
@@ -65,6 +69,7 @@ class PlannerConfig:
     stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9
+    finger_wall_depth: float | None = 0.01
 
 
 DEFAULT_CONFIG = PlannerConfig()

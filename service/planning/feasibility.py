@@ -60,6 +60,11 @@ class Candidate:
         return float(sum(h.magnitude for h in self.neighbourhood))
 
     @property
+    def clutter_mpv(self) -> float:
+        """MPV of the neighbouring objects only: what a stiff finger could push aside."""
+        return float(sum(h.magnitude for h in self.neighbourhood if h.kind == "object"))
+
+    @property
     def mpv_magnitude(self) -> float:
         return self.constraint_distance + self.neighbourhood_mpv
 

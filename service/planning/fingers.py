@@ -411,6 +411,7 @@ def plan_finger_positions(
     support_height: float,
     grasp_yaw: float,
     hand: HandModel = DEFAULT_HAND,
+    hand_xy: tuple[float, float] | None = None,
     bbox_expand_widths: float = 3.0,
     search_margin_widths: float = 1.0,
     segment_fraction: float = 0.6,
@@ -432,6 +433,8 @@ def plan_finger_positions(
         intrinsics: pinhole model of ``depth`` (H = height, W = width).
         T_bin_camera: (4, 4) camera pose in the bin frame.
         object_xy: object centre (m, bin frame).
+        hand_xy: the hand's centre (m, bin frame) when the grasp sits off the object's
+            centre (e.g. shifted away from a wall); default the object centre.
         object_yaw: object yaw (rad, bin frame); its local x is the major axis.
         shape: catalog shape primitive (``sphere``, ``ellipsoid``, ``cylinder``, ``box``).
         dimensions: (length, width, height) of the object (m).
@@ -494,7 +497,7 @@ def plan_finger_positions(
     k = intrinsics
     length, width, height = dims
     plane_z = support_height + float(fingertip_height)
-    centre = np.array([ox, oy], dtype=np.float64)
+    centre = np.array([ox, oy] if hand_xy is None else [_finite("hand_xy[0]", hand_xy[0]), _finite("hand_xy[1]", hand_xy[1])], dtype=np.float64)
     c0, s0 = math.cos(grasp_yaw), math.sin(grasp_yaw)
     R0 = np.array([[c0, -s0], [s0, c0]])
     initial_xy = hand.fingertips(0.0, 0.0) @ R0.T + centre

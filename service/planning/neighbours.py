@@ -130,3 +130,4 @@ def wall_clearing_shift(hits: list[Hit] | tuple[Hit, ...], walls: dict, axis_yaw
             return 0.0  # walls on both sides
         shift = t if abs(t) > abs(shift) else shift
     return shift if abs(shift) <= max_shift else 0.0
+

@@ -3,7 +3,9 @@
 Three factors, each low / medium / high:
 - uncertainty of the object's position, from the vision score,
 - fragility, from the catalog,
-- clutter, from the grasp node's neighbourhood MPV relative to the HIR length.
+- clutter, from the MPV of the grasp node's neighbouring objects relative to the HIR
+  length (walls and tables count for the ranking, but no stiffness pushes them, so
+  they do not call for a stiffer hand).
 
 The tree is written out as data: :data:`STIFFNESS_TABLE` maps every one of the 27
 (uncertainty, fragility, clutter) cases to a level. Its rules:

@@ -160,6 +160,7 @@ def build_world_model(
                 neighbourhood_mpv=r.neighbourhood_mpv,
                 constraint_distance=r.constraint_distance,
                 path=path,
+                clutter_mpv=r.clutter_mpv,
             )
         )
         if r.grasp_type != "top":

@@ -46,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.set_defaults(handler=cmd_plan)
 
+    r = sub.add_parser("render", help="PNGs of a scene: depth, segmentation, finger plans (Fig. 8)")
+    r.add_argument("scene", help="scene JSON file (the true state of the simulated cell)")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--seed", type=int, default=0, help="seed of the simulated camera's noise")
+    r.set_defaults(handler=cmd_render)
+
 
 def register_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="world model + store + sequence timings for 12..96 objects")
@@ -137,4 +143,71 @@ def cmd_bench_fingers(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         print(", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in result.items()))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """Depth image, segmentation overlay and the finger plan of every top grasp.
+
+    The scene is captured by the simulated camera and perceived; the finger position
+    planner runs on the captured depth for each ranked top grasp whatever its trigger
+    (this is a picture, not a plan), with the initial fingertips in red and the
+    planned ones in green as in the paper's Fig. 8.
+    """
+    import cv2
+    import numpy as np
+
+    from hardware_adapters.sim.camera import SimCamera
+    from service.domain.catalog import load_default_catalog
+    from service.domain.geometry import Pose6D, invert
+    from service.domain.scene import load_scene
+    from service.perception import CellSpec, DepthDetector
+    from service.perception.images import depth_colour, segmentation_overlay, write_png
+    from service.pipeline import Planner
+    from service.planning.fingers import draw_finger_plan, plan_finger_positions
+    from service.runtime import CapabilityResolver
+    from service.simulation import sim_world_from_scene
+
+    catalog = load_default_catalog()
+    truth = load_scene(read_scene_file(args.scene), catalog)
+    out = Path(args.out)
+    with SimCamera(sim_world_from_scene(truth), seed=args.seed) as cam:
+        frame = cam.capture()
+        floor = float(cam.T_bin_camera[2, 3])
+    perception = DepthDetector().detect(frame, CellSpec.from_scene(truth), catalog)
+    files = [
+        write_png(out / "depth.png", depth_colour(frame.depth, near=floor - 0.1, far=floor + 0.005)),
+        write_png(out / "segmentation.png", segmentation_overlay(frame.rgb, perception, catalog=catalog)),
+        write_png(out / "rgb.png", frame.rgb),
+    ]
+    seen = load_scene(perception.scene.model_copy(update={"name": truth.name, "order": truth.scene.order}), catalog)
+    plan = Planner(capability_for=CapabilityResolver()).plan(seen)
+    T_bin_camera = invert(truth.T_robot_bin) @ frame.T_robot_camera
+    tiles = []
+    for e in plan["ranked"]:
+        if e["grasp_type"] != "top":
+            continue
+        o = seen.object(e["object_id"])
+        R = Pose6D(**e["grasp_pose"]).matrix()[:3, :3]
+        fp = plan_finger_positions(
+            frame.depth, frame.intrinsics, T_bin_camera, object_xy=(o.x, o.y), object_yaw=o.yaw, shape=o.entry.shape,
+            dimensions=o.entry.dimensions, support_height=o.support_height, grasp_yaw=float(np.arctan2(R[1, 0], R[0, 0])),
+            hand_xy=(e["grasp_pose"]["x"], e["grasp_pose"]["y"]),
+        )
+        img = draw_finger_plan(fp, frame.depth, bgr=False)
+        cv2.putText(img, o.id, (4, img.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (200, 0, 200), 1, cv2.LINE_AA)
+        files.append(write_png(out / f"fingers-{o.id}.png", img))
+        tiles.append(img)
+    if tiles:
+        h = max(t.shape[0] for t in tiles)
+        w = max(t.shape[1] for t in tiles)
+        cols = min(6, len(tiles))
+        rows = -(-len(tiles) // cols)
+        sheet = np.full((rows * h, cols * w, 3), 80, np.uint8)
+        for i, t in enumerate(tiles):
+            r, c = divmod(i, cols)
+            sheet[r * h : r * h + t.shape[0], c * w : c * w + t.shape[1]] = t
+        files.append(write_png(out / "fingers.png", sheet))
+    for f in files:
+        print(f"wrote {f}")
     return 0

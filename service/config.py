@@ -1,21 +1,44 @@
 """Typed settings from the environment (``GRASPSTRAT_*``) and command-line flags.
 
 One :class:`Settings` object, validated at start and reached through
-:func:`get_settings` (cached) so tests can override it.
+:func:`get_settings` (cached) so tests can override it. Flags given on the command
+line win over the environment: build them with ``Settings(**flags)``.
+
+Every field can be set with ``GRASPSTRAT_<FIELD>`` in upper case, e.g.
+``GRASPSTRAT_DATA_DIR``, ``GRASPSTRAT_TOKEN``, ``GRASPSTRAT_MAX_BODY_BYTES``.
 """
 
 from __future__ import annotations
 
+import ipaddress
 from functools import lru_cache
 from pathlib import Path
 
 import platformdirs
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+#: Adapter names every installation knows; more may be registered by the adapter registry.
+BUILTIN_ADAPTERS: tuple[str, ...] = ("sim",)
 
 
 def default_data_dir() -> Path:
     return Path(platformdirs.user_data_dir("graspstrat"))
+
+
+def is_loopback_host(host: str) -> bool:
+    """True when ``host`` only accepts connections from this machine.
+
+    ``localhost`` and loopback IP literals (``127.0.0.0/8``, ``::1``) count; any other
+    name (which could resolve anywhere) and the wildcard addresses do not.
+    """
+    h = host.strip().strip("[]")
+    if h.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(h).is_loopback
+    except ValueError:
+        return False
 
 
 class Settings(BaseSettings):
@@ -24,6 +47,19 @@ class Settings(BaseSettings):
     Attributes:
         data_dir: where the embedded graph database and service state live.
         retention: world-model snapshots kept in the graph (older ones are pruned).
+        host, port: address the HTTP service listens on.
+        token: bearer token; when set, every POST/PUT/DELETE under ``/api`` needs
+            ``Authorization: Bearer <token>``. Required to listen on a non-loopback host.
+        max_body_bytes: largest request body accepted (bytes); larger ones get 413.
+        arm_adapter, hand_adapter, camera_adapter: device adapter names (``sim``).
+        sim_scene: ground truth of the simulated cell at start: a reference scene name
+            (``service/data/scenarios``) or a path to a scene file.
+        sim_seed: seed of the simulated backend's randomness.
+        max_attempts: attempts per ordered item before it is given up.
+        query_timeout_s: time limit of one operator query (s).
+        query_row_limit: rows returned by one operator query at most.
+        sse_ping_s: keep-alive comment interval on event streams (s).
+        log_level: uvicorn log level.
     """
 
     model_config = SettingsConfigDict(env_prefix="GRASPSTRAT_", extra="ignore")
@@ -31,10 +67,60 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default_factory=default_data_dir)
     retention: int = Field(default=200, ge=1, le=100_000)
 
+    host: str = Field(default="127.0.0.1", min_length=1, max_length=255)
+    port: int = Field(default=8000, ge=1, le=65535)
+    token: SecretStr | None = None
+    max_body_bytes: int = Field(default=2_000_000, ge=1024, le=100_000_000)
+
+    arm_adapter: str = Field(default="sim", pattern=r"^[a-z][a-z0-9_-]{0,39}$")
+    hand_adapter: str = Field(default="sim", pattern=r"^[a-z][a-z0-9_-]{0,39}$")
+    camera_adapter: str = Field(default="sim", pattern=r"^[a-z][a-z0-9_-]{0,39}$")
+    sim_scene: str = Field(default="exp3-seed0", min_length=1, max_length=4096)
+    sim_seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    max_attempts: int = Field(default=3, ge=1, le=20)
+
+    query_timeout_s: float = Field(default=5.0, gt=0.0, le=300.0, allow_inf_nan=False)
+    query_row_limit: int = Field(default=1000, ge=1, le=100_000)
+    sse_ping_s: float = Field(default=15.0, gt=0.0, le=3600.0, allow_inf_nan=False)
+    log_level: str = Field(default="info", pattern=r"^(critical|error|warning|info|debug|trace)$")
+
     @field_validator("data_dir")
     @classmethod
     def _expand(cls, v: Path) -> Path:
         return Path(v).expanduser()
+
+    @field_validator("token")
+    @classmethod
+    def _token(cls, v: SecretStr | None) -> SecretStr | None:
+        if v is None or v.get_secret_value() == "":
+            return None
+        s = v.get_secret_value()
+        if len(s) < 8:
+            raise ValueError("a token has at least 8 characters")
+        if not s.isascii() or any(c.isspace() or not c.isprintable() for c in s):
+            raise ValueError("a token is printable ASCII without spaces")
+        return v
+
+    def token_value(self) -> str | None:
+        """The configured bearer token, or None."""
+        return self.token.get_secret_value() if self.token is not None else None
+
+    def sim_scene_path(self) -> Path:
+        """The scene file of ``sim_scene``: a reference scene by name, else a path.
+
+        Raises :class:`service.errors.ValidationError` (field ``sim_scene``) when neither exists.
+        """
+        from importlib import resources
+
+        from service.errors import ValidationError
+
+        ref = Path(str(resources.files("service.data").joinpath("scenarios", f"{self.sim_scene}.json")))
+        if "/" not in self.sim_scene and ref.is_file():
+            return ref
+        p = Path(self.sim_scene).expanduser()
+        if p.is_file():
+            return p
+        raise ValidationError("sim_scene", f"no reference scene or file named {self.sim_scene!r}")
 
 
 @lru_cache(maxsize=1)

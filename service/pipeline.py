@@ -10,8 +10,10 @@ the depth image.
 from __future__ import annotations
 
 import math
+import threading
 import time
 import uuid
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -149,7 +151,7 @@ class Planner:
         for e in entries:
             if e["grasp_type"] != "top":
                 continue
-            if e["object_id"] not in walled and not should_invoke(
+            if not self.config.finger_always and e["object_id"] not in walled and not should_invoke(
                 view.bin_fill,
                 worst.get(e["object_id"], 0.0),
                 self.hand.hir_length,
@@ -226,8 +228,32 @@ def depth_view_of_scene(scene: ResolvedScene) -> DepthView:
     """Noise-free depth of a scene seen by the default simulated camera, with its bin fill.
 
     Planning from a scene file uses this so the finger position planner has a depth
-    image even without a camera.
+    image even without a camera. Views are cached by the scene's content (the images
+    are read-only), so planning the same scene again does not render it again.
     """
+    import hashlib
+    import json
+
+    key = hashlib.sha256(json.dumps(scene.scene.to_dict(), sort_keys=True).encode()).hexdigest()
+    with _VIEW_LOCK:
+        view = _VIEW_CACHE.get(key)
+        if view is not None:
+            _VIEW_CACHE.move_to_end(key)
+            return view
+    view = _render_depth_view(scene)
+    with _VIEW_LOCK:
+        _VIEW_CACHE[key] = view
+        while len(_VIEW_CACHE) > _VIEW_CACHE_SIZE:
+            _VIEW_CACHE.popitem(last=False)
+    return view
+
+
+_VIEW_CACHE: "OrderedDict[str, DepthView]" = OrderedDict()
+_VIEW_CACHE_SIZE = 16
+_VIEW_LOCK = threading.Lock()
+
+
+def _render_depth_view(scene: ResolvedScene) -> DepthView:
     from hardware_adapters.sim.camera import default_intrinsics, default_T_bin_camera, render_depth
     from service.perception import CellSpec
     from service.perception.binfill import bin_fill_of_depth
@@ -239,6 +265,7 @@ def depth_view_of_scene(scene: ResolvedScene) -> DepthView:
     T_robot_camera = scene.T_robot_bin @ T_bin_camera
     depth, _ = render_depth(world, K, T_robot_camera, noise=False)
     fill = bin_fill_of_depth(depth, CellSpec.from_scene(scene), K, T_robot_camera)
+    depth.setflags(write=False)
     return DepthView(depth, K, T_bin_camera, fill)
 
 

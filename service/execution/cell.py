@@ -50,7 +50,11 @@ class Cell:
 
     # ------------------------------------------------------------------ execution
     def execute(self, entry: dict, stiffness: float):
-        """Execute one ranked plan entry (bin-frame poses) with the given stiffness setting."""
+        """Execute one ranked plan entry (bin-frame poses) with the given stiffness setting.
+
+        The caller records the outcome, then calls :meth:`save_state`, so a crash in
+        between leaves the bin as it was rather than an item delivered but unrecorded.
+        """
         from hardware_adapters.sim.executor import GraspCommand
 
         fp = entry.get("finger_plan") or {}
@@ -66,9 +70,7 @@ class Cell:
             object_xy=(entry["object"]["x"], entry["object"]["y"]) if entry.get("object") else None,
         )
         self._attempts += 1
-        outcome = self.executor.execute(command)
-        self.save_state()
-        return outcome
+        return self.executor.execute(command)
 
     def recover(self) -> None:
         """Bring the hand and arm back to a known state after a fault."""

@@ -268,18 +268,22 @@ class OrderRunner:
         )
         order["attempts"].append(attempt)
         item["attempts"] += 1
+        if success:
+            item["object_id"] = entry["object_id"]
+            item["grasp_type"] = entry["grasp_type"]
+            state = "delivered"
+        elif damaged:
+            item["reason"], state = "damaged", "damaged"
+        elif item["attempts"] >= self.config.max_attempts:
+            item["reason"], state = f"{item['attempts']} failed attempts", "failed"
+        else:
+            state = "pending"
+        item["state"] = state
+        # durable before anything is announced: a crash from here on loses no delivery
+        self.recorder.save(order)
+        self.cell.save_state()
         self.recorder.attempt(order, attempt)
         self._event(order, "attempt", **attempt)
         if success:
             self._step(order, "deliver")
-            item["object_id"] = entry["object_id"]
-            item["grasp_type"] = entry["grasp_type"]
-            self._item(order, item, "delivered")
-        elif damaged:
-            item["reason"] = "damaged"
-            self._item(order, item, "damaged")
-        elif item["attempts"] >= self.config.max_attempts:
-            item["reason"] = f"{item['attempts']} failed attempts"
-            self._item(order, item, "failed")
-        else:
-            self._event(order, "item", index=item["index"], type=item["type"], state="pending", attempts=item["attempts"])
+        self._event(order, "item", index=item["index"], type=item["type"], state=state, attempts=item["attempts"])

@@ -37,7 +37,7 @@ class PlannerConfig:
         wall_tilt: tilt of the wall grasp's approach toward the wall (rad).
         wall_contact_gap: the object ends this far from the wall after the slide (m).
         wall_region_depth: depth of the arm/hand interaction region on the open side
-            of a wall grasp (m); None uses the HIR length.
+            of a wall grasp (m); None uses the hand's thumb-to-fingers distance.
         edge_overhang: share of the object's extent across the edge that overhangs
             after the slide.
         edge_pitch: downward pitch of the edge grasp's approach, which points across the edge (rad).
@@ -70,6 +70,7 @@ class PlannerConfig:
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9
     finger_wall_depth: float | None = 0.01
+    finger_always: bool = False
 
 
 DEFAULT_CONFIG = PlannerConfig()

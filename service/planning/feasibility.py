@@ -269,7 +269,7 @@ def wall_candidate(
     final = obj.footprint + u * travel
     t = np.array([-n[1], n[0]])
     pn, pt = final @ n, final @ t
-    depth = config.wall_region_depth or hand.hir_length
+    depth = config.wall_region_depth or hand.thumb_to_fingers
     t_lo, t_hi = pt.min(), pt.max()
     if t_hi - t_lo < hand.hir_width:
         mid = 0.5 * (t_lo + t_hi)

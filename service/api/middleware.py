@@ -1,0 +1,211 @@
+"""ASGI middleware: request metrics, bearer-token check, request body size limit.
+
+Order, outermost first: :class:`MetricsMiddleware` (times every request, adds
+``X-Content-Type-Options: nosniff``), :class:`TokenMiddleware` (401 before the body is
+read), :class:`BodyLimitMiddleware` (413 before any parsing, also for chunked bodies),
+:class:`CatchAllMiddleware` (500 for an unexpected error, connection kept).
+All are plain ASGI so streaming responses (server-sent events) pass through
+untouched.
+"""
+
+from __future__ import annotations
+
+import hmac
+import json
+import logging
+import time
+from collections.abc import Awaitable, Callable, MutableMapping
+from typing import Any
+
+from service.api.metrics import ServiceMetrics
+
+log = logging.getLogger("graspstrat.api")
+
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
+
+#: Methods that change state; they need the token when one is configured.
+MUTATING_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+
+
+async def send_json(send: Send, status: int, body: dict, headers: list[tuple[bytes, bytes]] | None = None) -> None:
+    data = json.dumps(body).encode()
+    hdrs = [(b"content-type", b"application/json"), (b"content-length", str(len(data)).encode())]
+    hdrs.extend(headers or [])
+    await send({"type": "http.response.start", "status": status, "headers": hdrs})
+    await send({"type": "http.response.body", "body": data, "more_body": False})
+
+
+class CatchAllMiddleware:
+    """Answers 500 ``{"detail": "internal error"}`` for an unexpected exception and logs
+    it with its traceback, without re-raising: the server then keeps the connection
+    (a re-raised error makes it drop the connection after the answer)."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def send_wrapper(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_wrapper)
+        except Exception:  # noqa: BLE001 - the one place where anything is caught
+            log.exception("unhandled error on %s %s", scope.get("method"), scope.get("path"))
+            if not started:
+                await send_json(send, 500, {"detail": "internal error"})
+
+
+class MetricsMiddleware:
+    """Counts and times every HTTP request by method, route template and status."""
+
+    def __init__(self, app: ASGIApp, metrics: ServiceMetrics) -> None:
+        self.app = app
+        self.metrics = metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        status = 500
+
+        async def send_wrapper(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = int(message["status"])
+                headers = list(message.get("headers", []))
+                headers.append((b"x-content-type-options", b"nosniff"))
+                message["headers"] = headers
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_wrapper)
+        finally:
+            route = scope.get("route")
+            template = getattr(route, "path", None) or "unmatched"
+            self.metrics.observe_request(scope.get("method", "?"), template, status, time.perf_counter() - t0)
+
+
+class TokenMiddleware:
+    """When a token is configured, mutating requests under ``/api`` need
+    ``Authorization: Bearer <token>`` (compared in constant time); 401 otherwise."""
+
+    def __init__(self, app: ASGIApp, token: str | None) -> None:
+        self.app = app
+        self._token = token.encode() if token else None
+
+    def _authorised(self, scope: Scope) -> bool:
+        assert self._token is not None
+        for name, value in scope.get("headers", []):
+            if name == b"authorization":
+                scheme, _, cred = value.partition(b" ")
+                if scheme.lower() == b"bearer":
+                    return hmac.compare_digest(cred.strip(), self._token)
+                return False
+        return False
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if (
+            self._token is not None
+            and scope["type"] == "http"
+            and scope.get("method") in MUTATING_METHODS
+            and scope.get("path", "").startswith("/api/")
+            and not self._authorised(scope)
+        ):
+            await send_json(
+                send,
+                401,
+                {"detail": "a bearer token is required (Authorization: Bearer <token>)", "field": "authorization"},
+                [(b"www-authenticate", b'Bearer realm="graspstrat"')],
+            )
+            return
+        await self.app(scope, receive, send)
+
+
+class BodyLimitMiddleware:
+    """Refuses request bodies larger than ``max_bytes`` with 413 before the app sees them.
+
+    A declared ``Content-Length`` over the limit is refused at once; otherwise the body
+    (chunked or not) is read up to the limit and handed on, so nothing downstream
+    parses an oversized body. The rest of an oversized body is drained (up to
+    ``drain_factor`` times the limit) so that a client still writing it reads the 413.
+    """
+
+    def __init__(self, app: ASGIApp, max_bytes: int, drain_factor: int = 8) -> None:
+        self.app = app
+        self.max_bytes = int(max_bytes)
+        self.drain_bytes = int(max_bytes) * drain_factor
+
+    async def _refuse(self, send: Send) -> None:
+        await send_json(
+            send,
+            413,
+            {"detail": f"the request body is larger than {self.max_bytes} bytes", "field": "body"},
+            [(b"connection", b"close")],
+        )
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("method") in ("GET", "HEAD", "OPTIONS"):
+            await self.app(scope, receive, send)
+            return
+        declared: int | None = None
+        for name, value in scope.get("headers", []):
+            if name == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    await send_json(send, 400, {"detail": "invalid Content-Length", "field": "content-length"})
+                    return
+        if declared is not None and declared > self.max_bytes:
+            if declared <= self.drain_bytes:
+                await self._drain(receive, 0)
+            await self._refuse(send)
+            return
+        chunks: list[bytes] = []
+        size = 0
+        more = True
+        while more:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > self.max_bytes:
+                if message.get("more_body", False):
+                    await self._drain(receive, size)
+                await self._refuse(send)
+                return
+            chunks.append(chunk)
+            more = message.get("more_body", False)
+        body = b"".join(chunks)
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+    async def _drain(self, receive: Receive, seen: int) -> None:
+        while seen <= self.drain_bytes:
+            message = await receive()
+            if message["type"] != "http.request":
+                return
+            seen += len(message.get("body", b""))
+            if not message.get("more_body", False):
+                return

@@ -1,0 +1,141 @@
+"""The cell: its layout and state, its ground truth (simulated backend), its camera.
+
+``GET /api/cell/camera.png`` is the latest colour frame; ``GET /api/cell/depth.png``
+the latest depth frame colourised (near = warm, far = cool, no return = black). Both
+are the frame the last order iteration (or plan of the cell) captured; one is taken
+when none exists yet.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import cv2
+import numpy as np
+from fastapi import APIRouter, Body, Response
+
+from service.api.deps import Ctx, ServiceContext
+from service.api.schemas import ERROR_RESPONSES
+from service.api.strict_json import StrictJSONRoute
+
+router = APIRouter(prefix="/api/cell", tags=["cell"], route_class=StrictJSONRoute, responses=ERROR_RESPONSES)
+
+_png_lock = threading.Lock()
+
+
+def colourise_depth(depth: np.ndarray, *, lo_pct: float = 1.0, hi_pct: float = 99.0) -> np.ndarray:
+    """(H, W) float depth in m (NaN = no return) -> (H, W, 3) uint8 BGR image.
+
+    Depth is stretched between its ``lo_pct`` and ``hi_pct`` percentiles of the valid
+    pixels and drawn with the TURBO colour map, near = red, far = blue; pixels without
+    a return are black.
+    """
+    d = np.asarray(depth, dtype=np.float32)
+    if d.ndim != 2:
+        raise ValueError(f"depth must be (H, W), got shape {d.shape}")
+    valid = np.isfinite(d) & (d > 0)
+    out = np.zeros((*d.shape, 3), np.uint8)
+    if not valid.any():
+        return out
+    lo, hi = np.percentile(d[valid], [lo_pct, hi_pct])
+    span = max(float(hi - lo), 1e-6)
+    norm = np.clip((hi - np.where(valid, d, hi)) / span, 0.0, 1.0)
+    img = cv2.applyColorMap((norm * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
+    out[valid] = img[valid]
+    return out
+
+
+def encode_png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:  # pragma: no cover - cv2 encodes any uint8 image
+        raise RuntimeError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def _frame(ctx: ServiceContext) -> Any:
+    frame = getattr(ctx.cell, "last_frame", None)
+    return frame if frame is not None else ctx.orders.latest_frame()
+
+
+def _png(ctx: ServiceContext, kind: str) -> bytes:
+    """The PNG of the latest frame, encoded once per frame and kind."""
+    frame = _frame(ctx)
+    cache = ctx.extras.setdefault("png_cache", {})
+    with _png_lock:
+        hit = cache.get(kind)
+        if hit is not None and hit[0] is frame:
+            return hit[1]
+    if kind == "camera":
+        data = encode_png(cv2.cvtColor(np.ascontiguousarray(frame.rgb), cv2.COLOR_RGB2BGR))
+    else:
+        data = encode_png(colourise_depth(frame.depth))
+    with _png_lock:
+        cache[kind] = (frame, data)
+    return data
+
+
+_PNG = {200: {"content": {"image/png": {}}, "description": "a PNG image"}}
+
+
+@router.get("", summary="The cell: bin, constraints, robot and hand state")
+def get_cell(ctx: Ctx) -> dict:
+    return ctx.orders.cell_info()
+
+
+@router.put("/scene", summary="Load a ground-truth scene (simulated backend)")
+def put_scene(ctx: Ctx, scene: dict[str, Any] = Body(..., description="a scene (scene-format.md)")) -> dict:
+    """Replace the simulated bin's true contents; refused (409) while an order runs and
+    (422, naming the field) for a bad scene, in which case nothing changes."""
+    info = ctx.orders.load_scene(scene)
+    ctx.extras.get("png_cache", {}).clear()
+    return info
+
+
+@router.get("/camera.png", response_class=Response, responses=_PNG, summary="Latest colour frame")
+def camera_png(ctx: Ctx) -> Response:
+    return Response(_png(ctx, "camera"), media_type="image/png", headers={"Cache-Control": "no-store"})
+
+
+@router.get("/depth.png", response_class=Response, responses=_PNG, summary="Latest depth frame, colourised")
+def depth_png(ctx: Ctx) -> Response:
+    return Response(_png(ctx, "depth"), media_type="image/png", headers={"Cache-Control": "no-store"})
+
+
+def capability_grid(ctx: ServiceContext, grasp_height: float = 0.04) -> dict:
+    """The capability index of top grasps (approach straight down) over the cell's bin floor."""
+    from types import SimpleNamespace
+
+    from service.capability.render import capability_slice
+
+    cell = ctx.cell
+    inner = tuple(float(v) for v in cell.bin.inner_size)
+    T = np.asarray(cell.T_robot_bin, float)
+    key = (tuple(np.round(T, 6).ravel()), inner, round(grasp_height, 4))
+    cache = ctx.extras.setdefault("capability_cache", {})
+    if key not in cache:
+        cmap = ctx.runtime.planner.capability_for(SimpleNamespace(T_robot_bin=T, inner_size=inner))
+        s = capability_slice(cmap, T, inner, grasp_height=grasp_height)
+
+        def rows(a: np.ndarray) -> list[list[float | None]]:
+            return [[None if not np.isfinite(v) else round(float(v), 4) for v in row] for row in a]
+
+        cache.clear()
+        cache[key] = {
+            "frame": "bin",
+            "grasp_height": grasp_height,
+            "approach": [0.0, 0.0, -1.0],
+            "x": [round(float(v), 4) for v in s["x"]],
+            "y": [round(float(v), 4) for v in s["y"]],
+            "capability": rows(s["capability"]),
+            "reachable": s["reachable"].astype(bool).tolist(),
+            "map_hash": str(getattr(cmap, "hash", "")),
+        }
+    return cache[key]
+
+
+@router.get("/capability", summary="Capability index of top grasps over the bin floor")
+def get_capability(ctx: Ctx) -> dict:
+    """``capability[j][i]`` is the index at bin-frame ``(x[i], y[j])`` and the TCP
+    ``grasp_height`` (m) above the floor, approaching straight down; null outside the map."""
+    return capability_grid(ctx)

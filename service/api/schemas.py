@@ -1,0 +1,167 @@
+"""Request and response models of the HTTP API (separate from the domain types).
+
+Request models refuse unknown fields and wrong types (integers are strict: ``"2"``
+and ``2.5`` are not a quantity); domain rules (catalog types, scene geometry) are
+checked after them by the domain and the order service, naming the field the same
+way. Response models document the answers; they allow extra fields so the
+exchange formats can grow (scene-format.md: extend with optional fields only).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Generic, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, StrictInt
+
+from service.execution.orders import MAX_QUANTITY, MAX_UNITS
+
+T = TypeVar("T")
+
+TypeName = Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[a-z][a-z0-9_-]{0,39}$")]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+RankingName = Literal["overall", "capability", "neighborhood"]
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class _Out(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+
+# ---------------------------------------------------------------- requests
+class OrderItemIn(_In):
+    type: TypeName = Field(description="a catalog type", examples=["apple"])
+    quantity: StrictInt = Field(default=1, ge=1, le=MAX_QUANTITY, description=f"1..{MAX_QUANTITY}")
+
+
+class OrderIn(_In):
+    items: list[OrderItemIn] = Field(min_length=1, max_length=MAX_UNITS, description=f"at most {MAX_UNITS} units in all")
+
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"examples": [{"items": [{"type": "apple", "quantity": 2}]}]}
+    )
+
+
+class PlanIn(_In):
+    scene: dict[str, Any] | None = Field(default=None, description="a scene (scene-format.md); without it the cell is perceived")
+    order: list[TypeName] | None = Field(default=None, max_length=200, description="catalog types to plan for")
+    ranking: RankingName = "overall"
+
+
+class QueryIn(_In):
+    cypher: str = Field(min_length=1, max_length=10_000, description="one read-only Cypher statement")
+    params: dict[str, Any] = Field(default_factory=dict, max_length=32)
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"examples": [{"cypher": "MATCH (s:Snapshot) RETURN s.id LIMIT $n", "params": {"n": 5}}]},
+    )
+
+
+class CatalogEntryIn(_In):
+    """A catalog entry (scene-format.md, "Catalog entry"); domain rules apply after this."""
+
+    type: TypeName
+    shape: Literal["sphere", "ellipsoid", "cylinder", "box"]
+    dimensions: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    mass: FiniteFloat
+    fragility: FiniteFloat
+    max_force: FiniteFloat
+    grasp_types: list[Literal["top", "wall", "edge"]] = Field(min_length=1, max_length=3)
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"type": "plum", "shape": "sphere", "dimensions": [0.05, 0.05, 0.05], "mass": 0.06,
+                 "fragility": 0.5, "max_force": 12.0, "grasp_types": ["top"]}
+            ]
+        },
+    )
+
+
+class CatalogEntryUpdate(_In):
+    """A full replacement of an entry; ``type`` may be left out (it is the path's)."""
+
+    type: TypeName | None = None
+    shape: Literal["sphere", "ellipsoid", "cylinder", "box"]
+    dimensions: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    mass: FiniteFloat
+    fragility: FiniteFloat
+    max_force: FiniteFloat
+    grasp_types: list[Literal["top", "wall", "edge"]] = Field(min_length=1, max_length=3)
+
+
+# ---------------------------------------------------------------- responses
+class ListOut(_Out, Generic[T]):
+    data: list[T]
+    count: int
+
+
+class ErrorOut(BaseModel):
+    detail: str
+    field: str | None = None
+
+
+class CatalogEntryOut(_Out):
+    type: str
+    shape: str
+    dimensions: list[float]
+    mass: float
+    fragility: float
+    max_force: float
+    grasp_types: list[str]
+
+
+class OrderItemOut(_Out):
+    index: int
+    type: str
+    state: Literal["pending", "delivered", "failed", "damaged"]
+    attempts: int
+
+
+class OrderOut(_Out):
+    id: str
+    state: Literal["queued", "running", "completed", "failed", "cancelled"]
+    reason: str | None = None
+    requested: list[dict[str, Any]] = []
+    items: list[OrderItemOut]
+    attempts: list[dict[str, Any]] = []
+    plan: dict[str, Any] | None = None
+    step: str | None = None
+    created_at: float | None = None
+    updated_at: float | None = None
+    cancel_requested: bool = False
+
+
+class PlanOut(_Out):
+    plan_id: str
+    world_model_id: str
+    ranked: list[dict[str, Any]]
+    rejected: list[dict[str, Any]]
+    timing_ms: dict[str, float]
+
+
+class QueryOut(_Out):
+    columns: list[str]
+    rows: list[list[Any]]
+    truncated: bool = Field(default=False, description="more rows matched than the row limit")
+    row_limit: int
+
+
+class HealthOut(_Out):
+    status: Literal["ok", "degraded"]
+    version: str
+    store: dict[str, Any]
+    adapters: dict[str, Any]
+    capability: dict[str, Any]
+
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorOut, "description": "token required"},
+    413: {"model": ErrorOut, "description": "body too large"},
+    415: {"model": ErrorOut, "description": "body is not JSON"},
+    422: {"model": ErrorOut, "description": "invalid input; `field` names it"},
+}

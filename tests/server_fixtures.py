@@ -1,0 +1,150 @@
+"""A real ``graspstrat serve`` process for the API integration tests.
+
+:class:`ServerProcess` starts the service on a free loopback port with its own data
+directory, waits until ``/api/health`` answers, and can be stopped (SIGTERM), killed
+(SIGKILL) and started again on the same directory. The ``server`` fixture gives one
+per test module (start-up costs a second or two); import it into a test module with
+``from tests.server_fixtures import server  # noqa: F401``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from service.api.bench import free_port
+
+START_TIMEOUT_S = 90.0
+
+
+class ServerProcess:
+    """One service process; ``token`` is passed through ``GRASPSTRAT_TOKEN``."""
+
+    def __init__(self, data_dir: Path, *, token: str | None = None, env: dict[str, str] | None = None) -> None:
+        self.data_dir = Path(data_dir)
+        self.token = token
+        self.env = dict(env or {})
+        self.proc: subprocess.Popen | None = None
+        self.port = 0
+        self.log_path = self.data_dir.parent / f"{self.data_dir.name}-server.log"
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> "ServerProcess":
+        # The service reads GRASPSTRAT_* settings: only the map cache location is inherited.
+        env = {k: v for k, v in os.environ.items() if not k.startswith("GRASPSTRAT_") or k == "GRASPSTRAT_CACHE_DIR"}
+        if self.token:
+            env["GRASPSTRAT_TOKEN"] = self.token
+        env.update(self.env)
+        self.port = free_port()
+        log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+             "--data-dir", str(self.data_dir), "--log-level", "warning"],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        log.close()
+        self.wait_healthy()
+        return self
+
+    def wait_healthy(self, timeout: float = START_TIMEOUT_S) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            assert self.proc is not None
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited with {self.proc.returncode}:\n{self.log()}")
+            try:
+                if httpx.get(f"{self.base_url}/api/health", timeout=2.0).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.05)
+        raise TimeoutError(f"server not healthy after {timeout} s:\n{self.log()}")
+
+    def log(self) -> str:
+        try:
+            return self.log_path.read_text(errors="replace")[-4000:]
+        except OSError:
+            return ""
+
+    def stop(self, timeout: float = 20.0) -> int | None:
+        if self.proc is None:
+            return None
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        rc = self.proc.returncode
+        self.proc = None
+        return rc
+
+    def kill(self) -> None:
+        """SIGKILL: no shutdown code runs."""
+        assert self.proc is not None
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(10)
+        self.proc = None
+
+    def client(self, *, auth: bool = True, timeout: float = 30.0) -> httpx.Client:
+        headers = {"authorization": f"Bearer {self.token}"} if (auth and self.token) else {}
+        return httpx.Client(base_url=self.base_url, headers=headers, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    """A running service (no token) with a fresh data directory, one per test module."""
+    srv = ServerProcess(tmp_path_factory.mktemp("srv") / "data").start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+def wait_order(client: httpx.Client, order_id: str, timeout: float = 120.0) -> dict:
+    """Poll an order until it is finished; returns its last state."""
+    deadline = time.monotonic() + timeout
+    while True:
+        order = client.get(f"/api/orders/{order_id}").json()
+        if order["state"] in ("completed", "failed", "cancelled"):
+            return order
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"order {order_id} still {order['state']} after {timeout} s")
+        time.sleep(0.1)
+
+
+def read_sse(response: httpx.Response) -> Iterator[dict]:
+    """Parse a server-sent event stream into ``{"id", "event", "data"}`` dicts
+    (``data`` decoded from JSON); comments (keep-alives) are skipped."""
+    event: dict = {}
+    data: list[str] = []
+    for line in response.iter_lines():
+        if line == "":
+            if data or event:
+                event["data"] = json.loads("\n".join(data)) if data else None
+                yield event
+            event, data = {}, []
+            continue
+        if line.startswith(":"):
+            continue
+        name, _, value = line.partition(":")
+        value = value[1:] if value.startswith(" ") else value
+        if name == "data":
+            data.append(value)
+        elif name in ("id", "event", "retry"):
+            event[name] = value

@@ -210,12 +210,17 @@ class OrderRunner:
         """The best ranked grasp not already failed at the same place in this order.
 
         The camera sees the bin anew each iteration, so ids change; a failed attempt
-        is remembered by grasp type and object position (within ``RETRY_RADIUS``).
-        When every option failed before, the best one is tried again.
+        is remembered by grasp type and object position (within ``RETRY_RADIUS``)
+        until the next delivery changes the bin. When every option failed before, the
+        best one is tried again.
         """
         if not ranked:
             return None
-        failed = [a for a in order["attempts"] if not a["success"] and a.get("object_xy")]
+        since = 0  # a delivery changes the bin: failures before it say nothing any more
+        for k, a in enumerate(order["attempts"]):
+            if a["success"]:
+                since = k + 1
+        failed = [a for a in order["attempts"][since:] if not a["success"] and a.get("object_xy")]
 
         def tried(e: dict) -> bool:
             o = e.get("object")

@@ -27,7 +27,7 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="graspstrat", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="graspstrat", description="Grasp strategy planning for picking from cluttered bins with a variable-stiffness hand.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")

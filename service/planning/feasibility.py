@@ -281,28 +281,10 @@ def wall_candidate(
     if blockers:
         return Rejection(obj.id, "wall", "interaction_region_blocked", tuple(h.id for h in blockers), constraint_id)
 
-    distances = _path_distances(travel, config.path_step)
-    found, path = _path_poses(obj, u, distances, reach, config)
-    if not found.all():
-        k = int(np.argmin(found))
-        return Rejection(obj.id, "wall", "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
-
-    fx, fy = obj.x + u[0] * travel, obj.y + u[1] * travel
     u3 = np.array([u[0], u[1], 0.0])
+    g = np.array([obj.x + u[0] * travel, obj.y + u[1] * travel, obj.z])
     a = tilted(DOWN, u3, config.wall_tilt)
-    g_found, g_app, _, g_cap = reach.best(np.array([[fx, fy, obj.z]]), a, config.edge_max_tilt, back_off=hand.pregrasp_height)
-    if not g_found[0]:
-        return Rejection(obj.id, "wall", "unreachable", (), constraint_id, detail="final wall grasp unreachable")
-    a = g_app[0]
-    grasp = tcp_pose(np.array([fx, fy, obj.z]), a, u3)
-    pregrasp = tcp_pose(np.array([fx, fy, obj.z]) - hand.pregrasp_height * a, a, u3)
-    hir = rectangle(fx, fy, math.atan2(u[1], u[0]), hand.hir_length, hand.hir_width)
-    neighbourhood = tuple(obstacles.hits(hir, support_height=obj.support_height, exclude=exclude))
-    caps = [c for _, _, c in path] + [float(g_cap[0])]
-    poses = tuple(path) if travel > 1e-6 else ()
-    return Candidate(
-        obj.id, "wall", constraint_id, grasp, pregrasp, float(np.mean(caps)), neighbourhood, travel, poses
-    )
+    return _constraint_grasp(obj, "wall", constraint_id, u, travel, g, a, u3, obstacles, reach, hand, config, exclude)
 
 
 def edge_candidate(
@@ -343,24 +325,48 @@ def edge_candidate(
     if blockers:
         return Rejection(obj.id, "edge", "interaction_region_blocked", tuple(h.id for h in blockers), constraint_id)
 
-    distances = _path_distances(travel, config.path_step)
-    found, path = _path_poses(obj, ne, distances, reach, config)
-    if not found.all():
-        k = int(np.argmin(found))
-        return Rejection(obj.id, "edge", "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
-
     fc = np.array([obj.x, obj.y]) + ne * travel
     g = np.array([*(fc + ne * (0.5 * extent - 0.5 * overhang)), obj.z])
-    n3 = np.array([ne[0], ne[1], 0.0])
-    a = tilted(n3, DOWN, config.edge_pitch)
-    g_found, g_app, _, g_cap = reach.best(g[None], a, config.edge_max_tilt, back_off=hand.pregrasp_height)
+    a = tilted(np.array([ne[0], ne[1], 0.0]), DOWN, config.edge_pitch)
+    return _constraint_grasp(obj, "edge", constraint_id, ne, travel, g, a, UP, obstacles, reach, hand, config, exclude)
+
+
+def _constraint_grasp(
+    obj: PlacedObject,
+    kind: str,
+    constraint_id: str,
+    direction: np.ndarray,
+    travel: float,
+    grasp_position: np.ndarray,
+    approach: np.ndarray,
+    x_hint: np.ndarray,
+    obstacles: Obstacles,
+    reach: Reach,
+    hand: HandModel,
+    config: PlannerConfig,
+    exclude: set[str],
+) -> Candidate | Rejection:
+    """The common end of a wall or edge grasp once path and regions are free.
+
+    Intermediate poses every ``path_step`` along ``direction`` (2,) for ``travel`` m,
+    all reachable; the final grasp at ``grasp_position`` (3,) with an approach near
+    ``approach`` (3,), reachable with its pregrasp; the neighbourhood of the final
+    grasp's HIR; capability = mean over the path and the final grasp.
+    """
+    distances = _path_distances(travel, config.path_step)
+    found, path = _path_poses(obj, direction, distances, reach, config)
+    if not found.all():
+        k = int(np.argmin(found))
+        return Rejection(obj.id, kind, "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
+    g_found, g_app, _, g_cap = reach.best(grasp_position[None], approach, config.edge_max_tilt, back_off=hand.pregrasp_height)
     if not g_found[0]:
-        return Rejection(obj.id, "edge", "unreachable", (), constraint_id, detail="final edge grasp unreachable")
+        return Rejection(obj.id, kind, "unreachable", (), constraint_id, detail=f"final {kind} grasp unreachable")
     a = g_app[0]
-    grasp = tcp_pose(g, a, UP)
-    pregrasp = tcp_pose(g - hand.pregrasp_height * a, a, UP)
-    hir = rectangle(g[0], g[1], math.atan2(ne[1], ne[0]), hand.hir_length, hand.hir_width)
+    grasp = tcp_pose(grasp_position, a, x_hint)
+    pregrasp = tcp_pose(grasp_position - hand.pregrasp_height * a, a, x_hint)
+    yaw = math.atan2(direction[1], direction[0])
+    hir = rectangle(grasp_position[0], grasp_position[1], yaw, hand.hir_length, hand.hir_width)
     neighbourhood = tuple(obstacles.hits(hir, support_height=obj.support_height, exclude=exclude))
     caps = [c for _, _, c in path] + [float(g_cap[0])]
     poses = tuple(path) if travel > 1e-6 else ()
-    return Candidate(obj.id, "edge", constraint_id, grasp, pregrasp, float(np.mean(caps)), neighbourhood, travel, poses)
+    return Candidate(obj.id, kind, constraint_id, grasp, pregrasp, float(np.mean(caps)), neighbourhood, travel, poses)

@@ -105,6 +105,7 @@ class Planner:
             "ranking": ranking,
             "ranked": entries,
             "rejected": [rejection_record(r) for r in wm.rejected],
+            "bin_fill": None if depth is None else round(float(depth.bin_fill), 4),
             "timing_ms": {k: round(v, 3) for k, v in timing.items()},
         }
 

@@ -95,6 +95,8 @@ class Cell:
                      "finger_width": g.finger_width, "thumb_to_fingers": g.thumb_to_fingers,
                      "finger_spacing": g.finger_spacing, "max_aperture": g.max_aperture},
         }
+        perception = self.last_perception
+        out["bin_fill"] = float(perception.bin_fill) if perception is not None else None
         if self.world is not None:
             out["objects_in_bin"] = len(self.world.bodies)
             out["delivered"] = [b.id for b in self.world.delivered]

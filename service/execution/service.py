@@ -127,7 +127,7 @@ class OrderService:
         return self.store.get_order(order_id)
 
     def list(self, states: list[str] | None = None, limit: int = 100) -> list[dict]:
-        orders = self.store.list_orders(states=states, limit=limit)
+        orders = self.store.list_orders(states=states, limit=limit, newest_first=True)
         snap = self._snapshot if self._current is not None else None
         return [copy.deepcopy(snap) if snap is not None and o["id"] == snap["id"] else o for o in orders]
 

@@ -1,0 +1,94 @@
+"""``graspstrat plan`` and ``render`` as a user runs them, and what a bad scene leaves behind."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from service.cli import main
+from service.errors import SceneError
+from service.pipeline import plan_scene_document
+from service.runtime import open_runtime
+from tests.conftest import load_scenario, scenario_path
+
+
+def plan_json(capsys, *args):
+    assert main(["plan", *args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_plan_json_follows_the_plan_format(tmp_path, capsys):
+    p = plan_json(capsys, str(scenario_path("exp1-wall")), "--data-dir", str(tmp_path))
+    assert {"plan_id", "world_model_id", "ranked", "rejected", "timing_ms"} <= set(p)
+    first = p["ranked"][0]
+    assert first["rank"] == 1 and (first["object_id"], first["grasp_type"]) == ("cucumber-1", "wall")
+    assert set(first["components"]) == {"capability", "vision", "mpv"}
+    assert first["stiffness"]["level"] in ("low", "medium", "high")
+    assert set(first["grasp_pose"]) == {"x", "y", "z", "roll", "pitch", "yaw"}
+    assert first["path"] == [] or all(set(q) == {"x", "y", "z", "roll", "pitch", "yaw"} for q in first["path"])
+
+
+def test_plan_options_order_remove_ranking(tmp_path, capsys):
+    base = [str(scenario_path("exp1-edge")), "--data-dir", str(tmp_path)]
+    p = plan_json(capsys, *base, "--remove", "banana-1", "--order", "ticket")
+    assert [(e["object_id"], e["grasp_type"]) for e in p["ranked"]] == [("ticket-1", "edge")]
+    p = plan_json(capsys, *base, "--ranking", "capability")
+    assert p["ranking"] == "capability"
+    assert main(["plan", *base]) == 0
+    table = capsys.readouterr().out
+    assert "banana-1" in table and "path_blocked by banana-1" in table
+
+
+def test_plan_of_the_full_bin_has_finger_plans(tmp_path, capsys):
+    p = plan_json(capsys, str(scenario_path("exp2-clutter")), "--data-dir", str(tmp_path))
+    assert p["bin_fill"] >= 0.8
+    fps = [e["finger_plan"] for e in p["ranked"]]
+    assert all(fp["invoked"] for fp in fps)
+    assert all(fp["status"] in ("initial", "mirrored", "rotated", "opened", "fallback") for fp in fps)
+    assert all(len(fp["fingertips"]) == 3 and fp["time_ms"] >= 0 for fp in fps)
+
+
+def test_plan_through_the_simulated_camera_lists_what_was_seen(tmp_path, capsys):
+    p = plan_json(capsys, str(scenario_path("exp3-seed0")), "--camera", "sim", "--data-dir", str(tmp_path))
+    truth = load_scenario("exp3-seed0")["objects"]
+    assert len(p["perceived"]) == len(truth)
+    assert sorted(o["type"] for o in p["perceived"]) == sorted(o["type"] for o in truth)
+    assert all(0 < o["vision_score"] <= 1 and set(o["pose"]) >= {"x", "y", "yaw"} for o in p["perceived"])
+    assert {e["object_id"] for e in p["ranked"]} <= {o["id"] for o in p["perceived"]}
+
+
+@pytest.mark.parametrize(
+    "mutate,field",
+    [
+        (lambda d: d["objects"][0].update(type="durian"), "objects[0].type"),
+        (lambda d: d["objects"][0]["pose"].update(x=float("nan")), "objects[0].pose.x"),
+    ],
+)
+def test_bad_scene_exits_2_naming_the_field_and_stores_nothing(tmp_path, capsys, mutate, field):
+    doc = load_scenario("exp3-seed0")
+    mutate(doc)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    data = tmp_path / "data"
+    assert main(["plan", str(bad), "--data-dir", str(data)]) == 2
+    assert field in capsys.readouterr().err
+    with open_runtime(data) as rt:
+        assert rt.store.list_snapshots() == []
+        with pytest.raises(SceneError):
+            plan_scene_document(rt, doc)
+        assert rt.store.list_snapshots() == []
+
+
+def test_unreadable_scene_file(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["plan", str(bad), "--data-dir", str(tmp_path / "d")]) == 2
+    assert "scene" in capsys.readouterr().err
+    assert main(["plan", str(tmp_path / "missing.json"), "--data-dir", str(tmp_path / "d")]) == 2
+
+
+def test_render_writes_the_pictures(tmp_path, capsys):
+    assert main(["render", str(scenario_path("exp2-uncertainty")), "--out", str(tmp_path)]) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"depth.png", "segmentation.png", "rgb.png", "fingers.png"} <= names

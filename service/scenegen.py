@@ -59,7 +59,7 @@ def generate_bin(
 
     Args:
         seed: the random seed (any int >= 0).
-        n_objects: how many objects (1..60).
+        n_objects: how many objects (1..200).
         coverage: (low, high) share of the inner floor the footprints cover.
         catalog: types to draw from; default the shipped catalog.
         inner_size: bin inner length, width, wall height (m).
@@ -81,8 +81,8 @@ def generate_bin(
     cat = dict(catalog) if catalog is not None else load_default_catalog()
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValidationError("seed", "must be a non-negative integer")
-    if not 1 <= n_objects <= 60:
-        raise ValidationError("n_objects", "must be in [1, 60]")
+    if not 1 <= n_objects <= 200:
+        raise ValidationError("n_objects", "must be in [1, 200]")
     lo, hi = coverage
     if not (0.0 < lo <= hi < 0.9):
         raise ValidationError("coverage", "must be (low, high) with 0 < low <= high < 0.9")

@@ -156,3 +156,37 @@ def test_cancel_request_stops_before_the_next_attempt(planner, catalog):
 
     OrderRunner(planner, cell, lambda: catalog).run(o, should_cancel=cancel_after_first)
     assert o["state"] == "cancelled" and len(o["attempts"]) == 1
+
+
+def test_demo_cli_prints_a_json_summary_last(tmp_path, capsys):
+    import json
+
+    from service.cli import main
+
+    assert main(["demo", "--scenario", "exp2-uncertainty", "--data-dir", str(tmp_path), "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    summary = json.loads(lines[-1])
+    assert [d["type"] for d in summary["delivered"]] == ["apple"] and summary["failed"] == [] and summary["damaged"] == []
+    assert set(summary["delivered"][0]) >= {"object_id", "type", "grasp_type", "attempts"}
+    assert any("delivered" in line for line in lines[:-1])
+
+
+def test_evaluate_cli_writes_results_and_a_json_line(tmp_path, capsys):
+    import json
+
+    from service.cli import main
+
+    assert main(["evaluate", "--scenes", "2", "--workers", "1", "--out", str(tmp_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"success_rate", "orders_completed", "attempts_per_item", "damaged"} <= set(result)
+    assert result["episodes"] == 2 and result["items_ordered"] == 10
+    assert 0.0 <= result["success_rate"] <= 1.0
+    assert {p.name for p in tmp_path.iterdir()} >= {"evaluation.csv", "episodes.csv", "evaluation.json"}
+
+
+def test_an_episode_is_a_pure_function_of_seed_and_configuration():
+    from service.execution.evaluate import EpisodeConfig, run_episode
+
+    a, b = run_episode(3, EpisodeConfig()), run_episode(3, EpisodeConfig())
+    for key in ("delivered", "attempts", "outcomes", "damaged", "cycle_time_s"):
+        assert a[key] == b[key]

@@ -71,27 +71,10 @@ def test_wall_grasp_only_on_a_listed_wall(catalog):
 def test_exploited_wall_is_not_a_neighbour_of_its_own_grasp(catalog):
     wm = wm_of(scene_doc([("c", "cucumber", 0.0, 0.1675, 0.0)], [WALL]), catalog)
     wall = grasp(wm, "c:wall:wall-ec")
+    top = grasp(wm, "c:top")
     assert wall.neighbourhood_mpv == 0.0
+    assert top.mpv_magnitude == pytest.approx(0.1675 + DEFAULT_HAND.hir_length / 2 - 0.2)
     assert wall.mpv_magnitude == pytest.approx(0.01)
-    # the top grasp's HIR enters the wall: a neighbour of the object, too deep for the fingers
-    hood = [n for n in wm.neighbours if n.object_id == "c" and n.grasp_id is None]
-    assert [(n.neighbour_id, n.kind) for n in hood] == [("wall+y", "wall")]
-    assert hood[0].magnitude == pytest.approx(0.1675 + DEFAULT_HAND.hir_length / 2 - 0.2)
-    r = rejection(wm, "c", "top")
-    assert r.reason == "wall_in_the_way" and r.blocking == ("wall+y",)
-
-
-def test_top_grasp_near_a_wall_shifts_off_centre_or_is_refused(catalog):
-    hand = DEFAULT_HAND
-    # 1 cm of HIR in the wall: within the apple's clearance, the hand moves off-centre
-    y = 0.2 - hand.hir_length / 2 + 0.01
-    g = grasp(wm_of(scene_doc([("a", "apple", 0.0, y, 0.0)]), catalog), "a:top")
-    assert g.grasp_pose.y == pytest.approx(y - 0.01)
-    assert g.neighbourhood_mpv == 0.0
-    # 3 cm in (the apple touches the wall): beyond its clearance and the fingers' compliance
-    y = 0.2 - 0.0375 - 0.001
-    r = rejection(wm_of(scene_doc([("a", "apple", 0.0, y, 0.0)]), catalog), "a", "top")
-    assert r.reason == "wall_in_the_way" and r.blocking == ("wall+y",)
 
 
 def test_edge_path_blocked_then_free(catalog):

@@ -72,13 +72,9 @@ def test_exp1_wall(planner, catalog, variant):
     cucumber = ident(names, "cucumber-1")
     first = p["ranked"][0]
     assert (first["object_id"], first["grasp_type"]) == (cucumber, "wall")
+    top = next(e for e in p["ranked"] if e["object_id"] == cucumber and e["grasp_type"] == "top")
+    assert top["components"]["mpv"] > first["components"]["mpv"] > 0  # the wall hinders the top grasp
     assert first["components"]["mpv"] == pytest.approx(0.01, abs=1e-6)  # 1 cm from the wall
-    # the wall hinders the top grasp: ranked lower, or refused with the wall in the way
-    top = [e for e in p["ranked"] if e["object_id"] == cucumber and e["grasp_type"] == "top"]
-    refused = [r for r in p["rejected"] if r["object_id"] == cucumber and r["grasp_type"] == "top"]
-    assert (top and top[0]["components"]["mpv"] > first["components"]["mpv"]) or (
-        refused and refused[0]["reason"] == "wall_in_the_way" and refused[0]["blocking"][0].startswith("wall")
-    )
 
 
 @pytest.mark.parametrize("variant", ["reference", "mirror-y", "mirror-x", "renamed"])
@@ -104,12 +100,7 @@ def test_exp2_uncertainty_gives_low_stiffness(planner, catalog):
 def test_exp2_clutter_medium_stiffness_and_capability_then_free_spots(planner, catalog):
     doc = load_scenario("exp2-clutter")
     p = plan(planner, doc, catalog)
-    # mangoes touching the -x wall cannot take a top grasp: a finger would land on the wall
-    refused = {r["object_id"] for r in p["rejected"]}
-    assert all(r["reason"] == "wall_in_the_way" and r["blocking"] == ["wall-x"] for r in p["rejected"])
-    sc = load_scene(doc, catalog)
-    assert refused == {o.id for o in sc.objects if o.x - 0.0425 < -0.3 + 0.005}
-    assert len(p["ranked"]) == 18 - len(refused)
+    assert len(p["ranked"]) == 18
     for e in p["ranked"]:
         assert e["stiffness"]["factors"] == {"uncertainty": "low", "fragility": "medium", "clutter": "high"}
         assert e["stiffness"]["level"] == "medium"

@@ -23,7 +23,6 @@ RejectReason = Literal[
     "no_constraint",
     "too_large",
     "not_on_table",
-    "wall_in_the_way",
 ]
 
 

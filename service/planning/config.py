@@ -52,10 +52,6 @@ class PlannerConfig:
             reach into a bin wall deeper than this (m); None turns this trigger off.
         off_centre_margin: a top grasp shifted away from a wall keeps this much (m) of
             the gap between object and fingertip.
-        wall_intrusion_limit: a top grasp whose HIR still enters a bin wall deeper than
-            this (m) after the off-centre shift is refused (``wall_in_the_way``): a
-            finger would land on the wall, which no stiffness pushes aside. None keeps
-            such grasps, ranked by their MPV only.
     """
 
     path_step: float = 0.05
@@ -70,7 +66,6 @@ class PlannerConfig:
     mpv_epsilon: float = 0.01
     collision_tolerance: float = 0.001
     off_centre_margin: float = 0.005
-    wall_intrusion_limit: float | None = 0.02
     stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9

@@ -119,18 +119,7 @@ def build_world_model(
         neighbours += [Neighbour(o.id, h.id, h.kind, float(h.mpv[0]), float(h.mpv[1]), h.magnitude) for h in hits]  # type: ignore[arg-type]
 
     results: list[Candidate | Rejection] = []
-    top_objects = []
-    for o in objects:
-        if "top" not in o.entry.grasp_types:
-            continue
-        limit = config.wall_intrusion_limit
-        walls_in = [h for h in hoods[o.id] if limit is not None and h.kind == "wall" and h.magnitude > limit]
-        if walls_in:
-            results.append(Rejection(o.id, "top", "wall_in_the_way", tuple(h.id for h in walls_in),
-                                     detail=f"the fingers would reach {max(h.magnitude for h in walls_in):.3f} m into the wall"))
-        else:
-            top_objects.append(o)
-    results += top_candidates(top_objects, hoods, reach, hand, config, centres, axes)
+    results += top_candidates([o for o in objects if "top" in o.entry.grasp_types], hoods, reach, hand, config, centres, axes)
     for o in objects:
         if "wall" in o.entry.grasp_types:
             if not scene.wall_constraints:

@@ -88,6 +88,7 @@ CREATE NODE TABLE IF NOT EXISTS Grasp(
     mpv_magnitude DOUBLE,
     neighbourhood_mpv DOUBLE,
     clutter_mpv DOUBLE,
+    pinned INT64,
     constraint_distance DOUBLE,
     path_length INT64,
     PRIMARY KEY (uid)

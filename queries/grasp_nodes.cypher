@@ -3,6 +3,6 @@
 MATCH (g:Grasp)
 WHERE g.snapshot_id = $snapshot_id
 RETURN g.id, g.object_id, g.grasp_type, g.constraint_id, g.capability_index,
-       g.mpv_magnitude, g.neighbourhood_mpv, g.clutter_mpv, g.constraint_distance, g.vision_score,
+       g.mpv_magnitude, g.neighbourhood_mpv, g.clutter_mpv, g.pinned, g.constraint_distance, g.vision_score,
        g.fragility, g.grasp_pose, g.pregrasp_pose
 ORDER BY g.id

@@ -4,7 +4,7 @@
 // a constraint, so the rows left after the constraint match are those with paths.
 // Grasp columns: $uid, $id, $object_id, $grasp_type, $constraint_id, $gp, $pp (the grasp and pregrasp
 // poses, {x, y, z, roll, pitch, yaw}), $fragility, $vision_score,
-// $capability_index, $mpv_magnitude, $neighbourhood_mpv, $clutter_mpv, $constraint_distance,
+// $capability_index, $mpv_magnitude, $neighbourhood_mpv, $clutter_mpv, $pinned, $constraint_distance,
 // $path_length, $poses (1-based positions of the grasp's poses in the pose columns).
 // Pose columns: $p_uid, $p_id, $p_idx, $p_x ... $p_yaw, $p_reachability_index, $p_capability_index.
 MATCH (o:Object)
@@ -21,7 +21,8 @@ CREATE (o)-[:HAS_GRASP]->
                  fragility: CAST($fragility AS DOUBLE[])[i], vision_score: CAST($vision_score AS DOUBLE[])[i],
                  capability_index: CAST($capability_index AS DOUBLE[])[i], mpv_magnitude: CAST($mpv_magnitude AS DOUBLE[])[i],
                  neighbourhood_mpv: CAST($neighbourhood_mpv AS DOUBLE[])[i],
-                 clutter_mpv: CAST($clutter_mpv AS DOUBLE[])[i], constraint_distance: CAST($constraint_distance AS DOUBLE[])[i],
+                 clutter_mpv: CAST($clutter_mpv AS DOUBLE[])[i], pinned: CAST($pinned AS INT64[])[i],
+                 constraint_distance: CAST($constraint_distance AS DOUBLE[])[i],
                  path_length: CAST($path_length AS INT64[])[i]}),
        (rb)-[:REACHABLE {capability_index: CAST($capability_index AS DOUBLE[])[i]}]->(g)
 WITH rb, o, g, i

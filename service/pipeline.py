@@ -115,7 +115,9 @@ class Planner:
         entries = []
         for r in rank_grasps(grasps, ranking, epsilon=self.config.mpv_epsilon):
             g = by_id[r.grasp_id]
-            s = decide_stiffness(g["vision_score"], g["fragility"], g["clutter_mpv"], self.hand, self.config.stiffness)
+            s = decide_stiffness(
+                g["vision_score"], g["fragility"], g["clutter_mpv"], self.hand, self.config.stiffness, pinned=g["pinned"]
+            )
             entries.append(
                 {
                     "rank": r.rank,
@@ -207,6 +209,7 @@ def grasp_record(g: GraspNode) -> dict:
         "mpv_magnitude": g.mpv_magnitude,
         "neighbourhood_mpv": g.neighbourhood_mpv,
         "clutter_mpv": g.clutter_mpv,
+        "pinned": g.pinned,
         "constraint_distance": g.constraint_distance,
         "vision_score": g.vision_score,
         "fragility": g.fragility,

@@ -137,3 +137,19 @@ def test_penetration_agrees_with_shapely_on_random_polygons():
         short = translate(pb, *(depth * direction * 0.95))
         assert pa.intersection(short).area > 0
     assert checked > 50
+
+
+def test_a_neighbour_under_a_fingertip_is_pinned_only_when_a_wall_is_in_its_way(catalog):
+    from service.planning.neighbours import pinned_under_fingertips
+
+    hand = DEFAULT_HAND
+
+    def pinned(cucumber_x, orange_x):
+        # a cucumber along y; the thumb (0.065 m toward -x) lands on an orange
+        doc = scene_doc([("c", "cucumber", cucumber_x, 0.0, math.pi / 2), ("o", "orange", orange_x, 0.0, 0.0)])
+        sc = load_scene(doc, catalog)
+        tips = hand.fingertips() + np.array([cucumber_x, 0.0])
+        return pinned_under_fingertips(Obstacles(sc), tips, hand.finger_width, support_height=0.0, exclude={"c"})
+
+    assert pinned(-0.05, -0.145) == ()  # 2 cm under the thumb, room to give way toward -x
+    assert pinned(-0.15, -0.3 + 0.039 + 0.001) == ("o",)  # the orange touches the -x wall

@@ -72,9 +72,9 @@ def test_exp1_wall(planner, catalog, variant):
     cucumber = ident(names, "cucumber-1")
     first = p["ranked"][0]
     assert (first["object_id"], first["grasp_type"]) == (cucumber, "wall")
-    top = next(e for e in p["ranked"] if e["object_id"] == cucumber and e["grasp_type"] == "top")
-    assert top["components"]["mpv"] > first["components"]["mpv"] > 0  # the wall hinders the top grasp
     assert first["components"]["mpv"] == pytest.approx(0.01, abs=1e-6)  # 1 cm from the wall
+    top = next(e for e in p["ranked"] if e["object_id"] == cucumber and e["grasp_type"] == "top")
+    assert top["components"]["mpv"] > first["components"]["mpv"]  # the wall hinders the top grasp
 
 
 @pytest.mark.parametrize("variant", ["reference", "mirror-y", "mirror-x", "renamed"])
@@ -100,10 +100,14 @@ def test_exp2_uncertainty_gives_low_stiffness(planner, catalog):
 def test_exp2_clutter_medium_stiffness_and_capability_then_free_spots(planner, catalog):
     doc = load_scenario("exp2-clutter")
     p = plan(planner, doc, catalog)
-    assert len(p["ranked"]) == 18
+    assert len(p["ranked"]) == 18 and not p["rejected"]
     for e in p["ranked"]:
         assert e["stiffness"]["factors"] == {"uncertainty": "low", "fragility": "medium", "clutter": "high"}
-        assert e["stiffness"]["level"] == "medium"
+        # medium to pierce, unless a fingertip's neighbour is held by a wall: then compliant
+        assert e["stiffness"]["level"] == ("low" if e["stiffness"].get("pinned") else "medium")
+    assert p["ranked"][0]["stiffness"]["level"] == "medium"
+    middle_row = [e for e in p["ranked"] if abs(load_scene(doc, catalog).object(e["object_id"]).y) < 0.01]
+    assert middle_row and all(e["stiffness"]["level"] == "medium" for e in middle_row)
     # similar neighbourhoods: the first choice is among the most capable
     caps = sorted((e["components"]["capability"] for e in p["ranked"]), reverse=True)
     assert p["ranked"][0]["components"]["capability"] >= caps[2]

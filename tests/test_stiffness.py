@@ -81,3 +81,12 @@ def test_category_boundaries():
     hir = DEFAULT_HAND.hir_length
     assert decide_stiffness(0.9, 0.1, T.clutter_high * hir, DEFAULT_HAND).clutter == "high"
     assert decide_stiffness(0.9, 0.1, T.clutter_high * hir * 0.999, DEFAULT_HAND).clutter == "medium"
+
+
+def test_a_neighbour_held_by_a_wall_keeps_the_hand_compliant():
+    pierce = decide_stiffness(0.95, 0.1, 0.03, DEFAULT_HAND, T)
+    assert pierce.level == "high"
+    held = decide_stiffness(0.95, 0.1, 0.03, DEFAULT_HAND, T, pinned=1)
+    assert held.level == "low" and held.value == DEFAULT_HAND.stiffness_values["low"]
+    assert held.to_dict()["pinned"] is True and "pinned" not in pierce.to_dict()
+    assert (held.uncertainty, held.fragility, held.clutter) == (pierce.uncertainty, pierce.fragility, pierce.clutter)

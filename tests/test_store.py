@@ -80,7 +80,7 @@ def expected_grasp_nodes(wm: WorldModel) -> list[dict]:
             {
                 "id": g.id, "object_id": g.object_id, "grasp_type": g.grasp_type, "constraint_id": g.constraint_id,
                 "capability_index": g.capability_index, "mpv_magnitude": g.mpv_magnitude,
-                "neighbourhood_mpv": g.neighbourhood_mpv, "clutter_mpv": g.clutter_mpv, "constraint_distance": g.constraint_distance,
+                "neighbourhood_mpv": g.neighbourhood_mpv, "clutter_mpv": g.clutter_mpv, "pinned": g.pinned, "constraint_distance": g.constraint_distance,
                 "vision_score": g.vision_score, "fragility": g.fragility,
                 "grasp_pose": g.grasp_pose.to_dict(), "pregrasp_pose": g.pregrasp_pose.to_dict(),
                 "path": [p.pose.to_dict() for p in g.path],

@@ -107,6 +107,7 @@ class GraspNode:
     constraint_distance: float
     path: tuple[PoseNode, ...] = ()
     clutter_mpv: float = 0.0  # MPV of the object neighbours only (walls and tables cannot be pushed), m
+    pinned: int = 0  # neighbours under a fingertip that a wall keeps from giving way
 
 
 @dataclass(frozen=True)

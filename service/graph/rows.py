@@ -73,7 +73,7 @@ class WorldModelRows:
     grasps: Columns = field(
         default_factory=lambda: _columns(
             "uid", "id", "object_id", "grasp_type", "constraint_id", "gp", "pp", "fragility", "vision_score",
-            "capability_index", "mpv_magnitude", "neighbourhood_mpv", "clutter_mpv", "constraint_distance", "path_length",
+            "capability_index", "mpv_magnitude", "neighbourhood_mpv", "clutter_mpv", "pinned", "constraint_distance", "path_length",
             "poses",
         )
     )
@@ -271,6 +271,7 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
             mpv_magnitude=_num(g.mpv_magnitude, f"{f}.mpv_magnitude"),
             neighbourhood_mpv=_num(g.neighbourhood_mpv, f"{f}.neighbourhood_mpv"),
             clutter_mpv=_num(g.clutter_mpv, f"{f}.clutter_mpv"),
+            pinned=int(g.pinned),
             constraint_distance=distance, path_length=len(g.path),
             poses=list(range(first, first + len(g.path))),  # 1-based positions in the pose columns
         )

@@ -431,7 +431,7 @@ class GraphStore:
         """The grasp nodes of a snapshot (Algorithm 1's input), read from the graph.
 
         Returns dicts with ``id, object_id, grasp_type, constraint_id,
-        capability_index, mpv_magnitude, neighbourhood_mpv, clutter_mpv, constraint_distance,
+        capability_index, mpv_magnitude, neighbourhood_mpv, clutter_mpv, pinned, constraint_distance,
         vision_score, fragility`` (raw values), ``grasp_pose`` and ``pregrasp_pose``
         (``{x, y, z, roll, pitch, yaw}``, bin frame, m / rad) and ``path`` (the
         intermediate poses, nearest the object first), sorted by id.
@@ -445,11 +445,11 @@ class GraphStore:
         for gid, idx, *pose in poses:
             paths.setdefault(gid, []).append((idx, pose_dict(pose)))
         out = []
-        for (gid, oid, gtype, cid, cap, mpv, nmpv, cmpv, cdist, vis, frag, gp, pp) in found:
+        for (gid, oid, gtype, cid, cap, mpv, nmpv, cmpv, pinned, cdist, vis, frag, gp, pp) in found:
             out.append(
                 {
                     "id": gid, "object_id": oid, "grasp_type": gtype, "constraint_id": cid,
-                    "capability_index": cap, "mpv_magnitude": mpv, "neighbourhood_mpv": nmpv, "clutter_mpv": cmpv,
+                    "capability_index": cap, "mpv_magnitude": mpv, "neighbourhood_mpv": nmpv, "clutter_mpv": cmpv, "pinned": pinned,
                     "constraint_distance": cdist, "vision_score": vis, "fragility": frag,
                     "grasp_pose": pose_dict(gp), "pregrasp_pose": pose_dict(pp),
                     "path": [p for _, p in sorted(paths.get(gid, ()), key=lambda t: t[0])],

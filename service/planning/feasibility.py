@@ -35,7 +35,7 @@ from service.domain.geometry import Pose6D
 from service.domain.hand import HandModel
 from service.domain.scene import PlacedObject, Table, Wall
 from service.planning.config import PlannerConfig
-from service.planning.neighbours import Hit, Obstacles
+from service.planning.neighbours import Hit, Obstacles, pinned_under_fingertips
 from service.planning.poses import DOWN, CapabilityLike, planar_axis, tcp_pose, tilted
 
 UP = -DOWN
@@ -54,6 +54,7 @@ class Candidate:
     neighbourhood: tuple[Hit, ...]
     constraint_distance: float
     path: tuple[tuple[Pose6D, float, float], ...] = ()  # (pose, reachability, capability)
+    pinned: tuple[str, ...] = ()  # neighbours under a fingertip that cannot give way
 
     @property
     def neighbourhood_mpv(self) -> float:
@@ -184,6 +185,7 @@ def top_candidates(
     config: PlannerConfig,
     centres: dict[str, tuple[float, float]] | None = None,
     axes: dict[str, float] | None = None,
+    obstacles: Obstacles | None = None,
 ) -> list[Candidate | Rejection]:
     """Top grasps of ``objects``, all reachability queries in one batch.
 
@@ -212,7 +214,15 @@ def top_candidates(
         x_hint = planar_axis(axes.get(o.id, o.yaw + 0.5 * math.pi))
         grasp = tcp_pose(positions[i], a, x_hint)
         pregrasp = tcp_pose(positions[i] - hand.pregrasp_height * a, a, x_hint)
-        out.append(Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0))
+        pinned: tuple[str, ...] = ()
+        if obstacles is not None and any(h.kind == "object" for h in neighbourhoods[o.id]):
+            yaw = axes.get(o.id, o.yaw + 0.5 * math.pi)
+            c, s = math.cos(yaw), math.sin(yaw)
+            tips = hand.fingertips() @ np.array([[c, s], [-s, c]]) + positions[i, :2]
+            pinned = pinned_under_fingertips(
+                obstacles, tips, hand.finger_width, support_height=o.support_height, exclude={o.id}
+            )
+        out.append(Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0, (), pinned))
     return out
 
 

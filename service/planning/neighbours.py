@@ -131,3 +131,35 @@ def wall_clearing_shift(hits: list[Hit] | tuple[Hit, ...], walls: dict, axis_yaw
         shift = t if abs(t) > abs(shift) else shift
     return shift if abs(shift) <= max_shift else 0.0
 
+
+
+def pinned_under_fingertips(
+    obstacles: Obstacles,
+    fingertips: np.ndarray,
+    finger_width: float,
+    *,
+    support_height: float,
+    exclude: frozenset[str] | set[str],
+    clearance: float = 0.002,
+) -> tuple[str, ...]:
+    """Objects under a fingertip that a bin wall keeps from giving way.
+
+    ``fingertips`` (3, 2) are the fingertip centres (m, bin frame). A neighbour under a
+    fingertip disc must move by the overlap, along its push vector, to let the finger
+    down; when a wall is nearer than that in the push direction, no stiffness pushes
+    it aside. Objects beyond the neighbour are not considered (they may give way).
+    """
+    from service.domain.footprint import ellipse
+
+    out: list[str] = []
+    for tip in fingertips:
+        disc = ellipse(float(tip[0]), float(tip[1]), 0.0, finger_width, finger_width, 12)
+        for h in obstacles.hits(disc, support_height=support_height, exclude=exclude, walls=False, tables=False):
+            u = h.mpv / h.magnitude
+            body = next(o for o in obstacles.scene.objects if o.id == h.id)
+            for w in obstacles.scene.walls:
+                toward = float(-(w.inward @ u))
+                if toward > 1e-6 and float(((body.footprint - w.point) @ w.inward).min()) / toward < h.magnitude + clearance:
+                    out.append(h.id)
+                    break
+    return tuple(dict.fromkeys(out))

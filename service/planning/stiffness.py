@@ -18,6 +18,10 @@ The tree is written out as data: :data:`STIFFNESS_TABLE` maps every one of the 2
 6. otherwise the tree favours compliance: low, except medium for a sturdy (low
    fragility) object in medium clutter with a well-known position, and medium for high
    uncertainty in high clutter unless the object is highly fragile.
+
+Beyond the paper, a grasp whose fingertip would land on a neighbour that a bin wall
+keeps from giving way gets low stiffness whatever the tree says: no stiffness pushes
+such a neighbour aside, only compliance slides off it.
 """
 
 from __future__ import annotations
@@ -54,13 +58,17 @@ class StiffnessDecision:
     uncertainty: Level
     fragility: Level
     clutter: Level
+    pinned: bool = False
 
     def to_dict(self) -> dict:
-        return {
+        out = {
             "level": self.level,
             "value": self.value,
             "factors": {"uncertainty": self.uncertainty, "fragility": self.fragility, "clutter": self.clutter},
         }
+        if self.pinned:
+            out["pinned"] = True
+        return out
 
 
 def uncertainty_level(vision_score: float, t: StiffnessThresholds) -> Level:
@@ -88,10 +96,16 @@ def decide_stiffness(
     neighbourhood_mpv: float,
     hand: HandModel,
     thresholds: StiffnessThresholds = StiffnessThresholds(),
+    *,
+    pinned: int = 0,
 ) -> StiffnessDecision:
-    """Stiffness level and the hand's setting for one grasp node."""
+    """Stiffness level and the hand's setting for one grasp node.
+
+    ``pinned`` counts neighbours under a fingertip that a wall keeps from giving way:
+    piercing cannot push them, so the hand stays compliant (low) to slide off them.
+    """
     u = uncertainty_level(vision_score, thresholds)
     f = fragility_level(fragility, thresholds)
     c = clutter_level(neighbourhood_mpv, hand.hir_length, thresholds)
-    level = STIFFNESS_TABLE[(u, f, c)]
-    return StiffnessDecision(level, hand.stiffness_value(level), u, f, c)
+    level = "low" if pinned else STIFFNESS_TABLE[(u, f, c)]
+    return StiffnessDecision(level, hand.stiffness_value(level), u, f, c, bool(pinned))

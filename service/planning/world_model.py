@@ -119,7 +119,9 @@ def build_world_model(
         neighbours += [Neighbour(o.id, h.id, h.kind, float(h.mpv[0]), float(h.mpv[1]), h.magnitude) for h in hits]  # type: ignore[arg-type]
 
     results: list[Candidate | Rejection] = []
-    results += top_candidates([o for o in objects if "top" in o.entry.grasp_types], hoods, reach, hand, config, centres, axes)
+    results += top_candidates(
+        [o for o in objects if "top" in o.entry.grasp_types], hoods, reach, hand, config, centres, axes, obstacles
+    )
     for o in objects:
         if "wall" in o.entry.grasp_types:
             if not scene.wall_constraints:
@@ -161,6 +163,7 @@ def build_world_model(
                 constraint_distance=r.constraint_distance,
                 path=path,
                 clutter_mpv=r.clutter_mpv,
+                pinned=len(r.pinned),
             )
         )
         if r.grasp_type != "top":

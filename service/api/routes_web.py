@@ -1,8 +1,8 @@
 """The web pages: ``service/web/static/`` at ``/static`` and the pages
-``service/web/pages/{index,shop,catalog,world,cell}.html`` at ``/``, ``/shop``,
-``/catalog``, ``/world`` and ``/cell``. Files are looked up per request, so pages
-added to the package are served without code changes; a missing page is a 404
-(``/`` falls back to the shop page, then to a link to the API docs).
+``service/web/pages/{index,catalog,world,cell}.html`` at ``/`` (the shop, also at
+``/shop``), ``/catalog``, ``/world`` and ``/cell``. Files are looked up per request,
+so pages added to the package are served without code changes; a missing page is a
+404 (``/`` falls back to a link to the API docs).
 """
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi import APIRouter, FastAPI, HTTPException
-from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
+from fastapi.responses import FileResponse, HTMLResponse
 from starlette.staticfiles import StaticFiles
 
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
-PAGES = {"/shop": "shop.html", "/catalog": "catalog.html", "/world": "world.html", "/cell": "cell.html"}
+PAGES = {"/shop": "index.html", "/catalog": "catalog.html", "/world": "world.html", "/cell": "cell.html"}
 
 router = APIRouter(tags=["pages"], include_in_schema=False)
 
@@ -30,12 +30,9 @@ def _page(name: str) -> FileResponse:
 
 
 @router.get("/", response_model=None)
-def index() -> FileResponse | RedirectResponse | HTMLResponse:
-    pages = WEB_DIR / "pages"
-    if (pages / "index.html").is_file():
+def index() -> FileResponse | HTMLResponse:
+    if (WEB_DIR / "pages" / "index.html").is_file():
         return _page("index.html")
-    if (pages / "shop.html").is_file():
-        return RedirectResponse("/shop", status_code=307)
     return HTMLResponse(_FALLBACK)
 
 

@@ -49,6 +49,22 @@ class Obstacles:
         self._radii = np.array([r for _, r in centres])
         self._tops = np.array([o.z + 0.5 * o.entry.height for o in objs])
         self._ids = [o.id for o in objs]
+        # each object's clearance to the nearest bin wall (m)
+        self.wall_gaps = np.array(
+            [min(float(((o.footprint - w.point) @ w.inward).min()) for w in scene.walls) for o in objs]
+        ).reshape(-1)
+
+    @property
+    def centres(self) -> np.ndarray:
+        return self._centres
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._radii
+
+    @property
+    def tops(self) -> np.ndarray:
+        return self._tops
 
     def hits(
         self,
@@ -133,6 +149,10 @@ def wall_clearing_shift(hits: list[Hit] | tuple[Hit, ...], walls: dict, axis_yaw
 
 
 
+_UNIT_DISC = np.stack([np.cos(np.linspace(0, 2 * np.pi, 12, endpoint=False)),
+                       np.sin(np.linspace(0, 2 * np.pi, 12, endpoint=False))], axis=1)
+
+
 def pinned_under_fingertips(
     obstacles: Obstacles,
     fingertips: np.ndarray,
@@ -148,18 +168,27 @@ def pinned_under_fingertips(
     fingertip disc must move by the overlap, along its push vector, to let the finger
     down; when a wall is nearer than that in the push direction, no stiffness pushes
     it aside. Objects beyond the neighbour are not considered (they may give way).
+    Only objects closer to a wall than a finger width can be held, so only those are
+    checked.
     """
-    from service.domain.footprint import ellipse
-
+    r = 0.5 * finger_width
+    near_wall = np.nonzero((obstacles.wall_gaps < finger_width + clearance) & (obstacles.tops > support_height + obstacles.margin))[0]
+    if not len(near_wall):
+        return ()
     out: list[str] = []
-    for tip in fingertips:
-        disc = ellipse(float(tip[0]), float(tip[1]), 0.0, finger_width, finger_width, 12)
-        for h in obstacles.hits(disc, support_height=support_height, exclude=exclude, walls=False, tables=False):
-            u = h.mpv / h.magnitude
-            body = next(o for o in obstacles.scene.objects if o.id == h.id)
-            for w in obstacles.scene.walls:
+    walls = obstacles.scene.walls
+    for tip in np.asarray(fingertips, float):
+        d = np.linalg.norm(obstacles.centres[near_wall] - tip, axis=1)
+        for i in near_wall[d < obstacles.radii[near_wall] + r]:
+            body = obstacles.scene.objects[i]
+            if body.id in exclude:
+                continue
+            depth, u = penetration(_UNIT_DISC * r + tip, body.footprint)
+            if depth <= obstacles.tolerance:
+                continue
+            for w in walls:
                 toward = float(-(w.inward @ u))
-                if toward > 1e-6 and float(((body.footprint - w.point) @ w.inward).min()) / toward < h.magnitude + clearance:
-                    out.append(h.id)
+                if toward > 1e-6 and float(((body.footprint - w.point) @ w.inward).min()) / toward < depth + clearance:
+                    out.append(body.id)
                     break
     return tuple(dict.fromkeys(out))

@@ -399,6 +399,18 @@ def test_retention_keeps_the_newest(tmp_path, catalog):
         assert orphans["rows"] == [[0]]
 
 
+def test_retention_deletes_in_batches_of_a_twentieth(tmp_path, catalog):
+    with GraphStore(tmp_path / "g.kuzu", retention=40) as s:
+        s.seed_catalog(catalog.values())
+        counts = []
+        for k in range(46):
+            s.save_world_model(hand_world_model(f"wm-{k}"))
+            counts.append(len(s.snapshot_ids()))
+        assert max(counts) == 42 and counts[:40] == list(range(1, 41))
+        assert counts[40:] == [41, 42, 40, 41, 42, 40]  # two extra gather, then go together
+        assert s.snapshot_ids()[0] == "wm-6" and s.snapshot_ids()[-1] == "wm-45"
+
+
 def test_retention_keeps_snapshots_of_unfinished_orders(tmp_path, catalog):
     with GraphStore(tmp_path / "g.kuzu", retention=2) as s:
         s.seed_catalog(catalog.values())

@@ -93,8 +93,9 @@ class GraphStore:
 
     Args:
         path: the database file (created with its parent directories when missing).
-        retention: number of newest snapshots kept after each save (>= 1); snapshots
-            that attempts of unfinished orders point to are kept as well.
+        retention: number of newest snapshots kept (>= 1); up to ``retention // 20``
+            more gather between deletions. Snapshots that attempts of unfinished
+            orders point to are kept as well.
         buffer_pool_mb: Kuzu's buffer pool (MiB); it also bounds the memory of a query.
         max_db_gb: largest size of the database file (GiB; address space reserved).
         checkpoint_bytes: write-ahead-log size (bytes) above which the store checkpoints.
@@ -398,9 +399,13 @@ class GraphStore:
 
     def _retention_victims(self, incoming: int = 0) -> list[str]:
         """Snapshots to delete so that, with ``incoming`` new ones, only the newest
-        ``retention`` remain, plus those that attempts of unfinished orders point to."""
+        ``retention`` remain, plus those that attempts of unfinished orders point to.
+
+        Deleting costs about as much for one snapshot as for several, so the store lets
+        up to ``retention // 20`` extra snapshots gather and then deletes them at once.
+        """
         excess = len(self._snapshots) + incoming - self.retention
-        if excess <= 0:
+        if excess <= self.retention // 20:
             return []
         pinned = set().union(*self._pins.values()) if self._pins else set()
         ids = list(self._snapshots)

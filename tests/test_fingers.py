@@ -747,10 +747,11 @@ def test_draw_finger_plan_marks_initial_red_and_planned_green(tmp_path):
 def _label_clear(scene, plan: FingerPlan, target_id: str) -> bool:
     """No pixel of any body lies under a planned fingertip disc in the renderer's labels
     (ground truth, independent of the planner's binarisation)."""
-    from service.planning.fingers import _project, _rigid_inverse
+    from service.domain.geometry import invert
+    from service.planning.fingers import _project
 
     k = scene.intrinsics
-    uvz = _project(plan.fingertips, k, _rigid_inverse(scene.T_bin_camera))
+    uvz = _project(plan.fingertips, k, invert(scene.T_bin_camera))
     r = 0.5 * HAND.finger_width * k.fx / uvz[:, 2]
     yy, xx = np.mgrid[0 : k.height, 0 : k.width]
     for (u, v, _), rr in zip(uvz, r):

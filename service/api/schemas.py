@@ -82,16 +82,10 @@ class CatalogEntryIn(_In):
     )
 
 
-class CatalogEntryUpdate(_In):
+class CatalogEntryUpdate(CatalogEntryIn):
     """A full replacement of an entry; ``type`` may be left out (it is the path's)."""
 
-    type: TypeName | None = None
-    shape: Literal["sphere", "ellipsoid", "cylinder", "box"]
-    dimensions: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
-    mass: FiniteFloat
-    fragility: FiniteFloat
-    max_force: FiniteFloat
-    grasp_types: list[Literal["top", "wall", "edge"]] = Field(min_length=1, max_length=3)
+    type: TypeName | None = None  # type: ignore[assignment]
 
 
 # ---------------------------------------------------------------- responses

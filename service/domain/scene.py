@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Annotated, Any, Literal, Mapping, Union
 
 import numpy as np
@@ -205,11 +206,13 @@ class ResolvedScene:
     def inner_size(self) -> tuple[float, float, float]:
         return self.scene.bin.inner_size
 
+    @cached_property
+    def _by_id(self) -> dict[str, PlacedObject]:
+        return {o.id: o for o in self.objects}
+
     def object(self, object_id: str) -> PlacedObject:
-        for o in self.objects:
-            if o.id == object_id:
-                return o
-        raise KeyError(object_id)
+        """The object with ``object_id``; KeyError when there is none."""
+        return self._by_id[object_id]
 
     def without(self, ids: set[str]) -> "ResolvedScene":
         """The same scene with the objects in ``ids`` removed."""

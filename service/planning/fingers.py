@@ -77,6 +77,7 @@ import numpy as np
 
 from hardware_adapters.camera import Intrinsics
 from service.domain.footprint import shape_footprint
+from service.domain.geometry import invert
 from service.domain.hand import DEFAULT_HAND, HandModel
 from service.errors import ValidationError
 
@@ -137,7 +138,7 @@ class CropInfo:
 
     def pixels_from_bin(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) float crop pixel coordinates (u, v) of bin-frame points (N, 3) (m)."""
-        uv = _project(np.asarray(points, dtype=np.float64).reshape(-1, 3), self.intrinsics, _rigid_inverse(self.T_bin_camera))
+        uv = _project(np.asarray(points, dtype=np.float64).reshape(-1, 3), self.intrinsics, invert(self.T_bin_camera))
         return uv[:, :2] - np.array(self.origin, dtype=np.float64)
 
     def bin_from_pixels(self, uv: np.ndarray) -> np.ndarray:
@@ -311,14 +312,6 @@ def _disc_kernel(radius_cpx: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _rigid_inverse(T: np.ndarray) -> np.ndarray:
-    R = T[:3, :3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ T[:3, 3]
-    return out
 
 
 def _project(points: np.ndarray, k: Intrinsics, T_camera_bin: np.ndarray) -> np.ndarray:
@@ -509,7 +502,7 @@ def plan_finger_positions(
     def fallback(reason: str, crop: CropInfo | None = None) -> FingerPlan:
         return FingerPlan(True, "fallback", 0.0, 0.0, initial.copy(), initial, elapsed(), crop, 0.0, reason)
 
-    T_camera_bin = _rigid_inverse(T)
+    T_camera_bin = invert(T)
     # --- the object's projection --------------------------------------------------
     c_uvz = _project(np.array([[ox, oy, support_height + 0.5 * height], [ox, oy, plane_z]]), k, T_camera_bin)
     if not (c_uvz[:, 2] > 1e-6).all():

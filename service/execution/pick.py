@@ -19,8 +19,16 @@ joint does; ``joint`` / ``cart`` the impedance mode of each motion)::
     close -> lift (cart) -> grasp detected by the hand's observers?
            no: open, home; the reason is the hand's report (slipped, slide_failed,
                too_large, missed) or "missed"
-           yes: delivery pose (joint) -> open -> the hand's report after the release
+           yes: delivery pose (transfer) -> open -> the hand's report after the release
                (delivered, damaged, missed) -> home
+
+transfer: a Cartesian motion (straight TCP lines, the orientation interpolated) to
+above the bin's centre, where the approach has turned straight down, then on to the
+delivery pose with the approach kept down: the held object stays in the hand, as it
+would not if the arm swung the hand over on a straight joint-space line. The hand
+keeps its yaw over the delivery bin (a release needs no particular yaw); where the
+arm cannot, the yaw turns to the delivery pose's on the way; where no such line is
+free, one joint move is made.
 
 [press posture] / [preshape]: ``slide_posture(True / False)`` where the hand has
 one (the physics hand curls its fingers to press on the object's top).
@@ -28,7 +36,7 @@ one (the physics hand curls its fingers to press on the object's top).
 Pre-grasp actions (``action``): a ``push`` runs the wall/edge start (above the
 contact, contact, along the path, up 3 cm) and goes home (reason ``pushed``); a
 ``relocate`` runs the top grasp and, once the grasp is detected, moves above
-``T_bin_place`` by the pregrasp's height (joint), down to it (cart), opens, lifts and goes home
+``T_bin_place`` by the pregrasp's height (transfer), down to it (cart), opens, lifts and goes home
 (reason ``relocated``; the adapters decide where the object really ends).
 
 The poses follow the planner's conventions: a top grasp's TCP at the object's
@@ -57,7 +65,7 @@ import numpy as np
 from hardware_adapters.arm import Arm, Impedance, JointPath
 from hardware_adapters.errors import AdapterError, ArmError, HandError, MotionError, UnreachablePose
 from hardware_adapters.hand import Hand
-from spatial.transforms import invert, rot_z, transform
+from spatial.transforms import invert, rot_z, transform, wrap_angle
 
 #: Every reason a :class:`PickOutcome` can give.
 REASONS: tuple[str, ...] = (
@@ -65,6 +73,7 @@ REASONS: tuple[str, ...] = (
     "unreachable", "collision", "hand_timeout", "pushed", "relocated",
 )
 _HAND_FAILURES = frozenset({"missed", "slipped", "slide_failed", "too_large"})
+
 
 
 class PickCommandError(AdapterError, ValueError):
@@ -359,13 +368,13 @@ class PickSequence:
             assert cmd.T_bin_place is not None
             above = cmd.T_bin_place.copy()  # as far above the spot as the pregrasp was above the grasp
             above[2, 3] += float(np.linalg.norm(cmd.T_bin_pregrasp[:3, 3] - cmd.T_bin_grasp[:3, 3])) or 0.10
-            self._move("transfer", [above], Impedance.joint())
+            self._transfer(self.T_robot_bin @ above, keep_yaw=False)
             self._move("place", [cmd.T_bin_place @ Rz], Impedance.cartesian())
             self._hand("release", hand.open_fingers)
             self._lift()
             self._home()
             return "relocated", "", False
-        self._move("transfer", [self.T_robot_delivery], Impedance.joint(), frame="robot")
+        self._transfer(self.T_robot_delivery, keep_yaw=True)
         self._hand("release", hand.open_fingers)
         released = hand.report()
         self._home()
@@ -381,6 +390,23 @@ class PickSequence:
         self.log.phases.append((phase, r.duration_s))
         self.log.planners.append(r.planner)
         return r
+
+    def _transfer(self, T_robot_goal: np.ndarray, keep_yaw: bool) -> None:
+        """From the hand's pose now to ``T_robot_goal`` (robot frame, hand down) with
+        the approach turned down and kept down (see the module docstring); ``keep_yaw``:
+        the hand may arrive at its own yaw instead of the goal's."""
+        T0 = np.asarray(self.arm.tcp_pose(), float)
+        down = self.T_robot_bin[:3, :3] @ np.array([0.0, 0.0, -1.0])
+        z_bin = max((invert(self.T_robot_bin) @ T)[2, 3] for T in (T0, T_robot_goal))
+        via = (self.T_robot_bin @ np.array([0.0, 0.0, max(z_bin, self.lift_height), 1.0]))[:3]
+        for way in ([0.0] if keep_yaw else []) + [1.0, -1.0]:
+            try:
+                self._move("transfer", upright_transfer(T0, T_robot_goal, via, down, way), Impedance.cartesian(),
+                           frame="robot")
+                return
+            except (UnreachablePose, MotionError):
+                pass
+        self._move("transfer", [T_robot_goal], Impedance.joint(), frame="robot")
 
     def _hand(self, phase: str, fn: Callable[[], object]) -> None:
         clock = getattr(self.hand, "elapsed_s", None)
@@ -434,3 +460,39 @@ class PickSequence:
                 step()
             except AdapterError:
                 pass
+
+
+def _turn_onto(R: np.ndarray, z_goal: np.ndarray) -> np.ndarray:
+    """(3, 3) ``R`` turned by the least rotation that takes its z axis onto ``z_goal`` (3,)."""
+    z = R[:, 2]
+    axis = np.cross(z, z_goal)
+    s, c = float(np.linalg.norm(axis)), float(np.clip(z @ z_goal, -1.0, 1.0))
+    if s < 1e-12:
+        return R.copy() if c > 0 else R @ np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return (np.eye(3) + s * K + (1.0 - c) * K @ K) @ R
+
+
+def upright_transfer(
+    T_start: np.ndarray, T_goal: np.ndarray, via: np.ndarray, down: np.ndarray, way: float
+) -> list[np.ndarray]:
+    """(4, 4) waypoints (the frame of the inputs) of a transfer that keeps the approach down.
+
+    The first waypoint is at ``via`` (3,), the rest on the line from there to
+    ``T_goal``'s position; each holds ``T_start``'s orientation turned so that its
+    approach points along ``down`` (3,, unit), then turned about ``down``. ``way``: 0
+    keeps the hand's yaw; 1 turns it to ``T_goal``'s orientation the short way
+    round, -1 the long way (``T_goal`` must point along ``down``), the turn shared
+    out along the waypoints in pieces of at most a quarter turn, the first at ``via``.
+    """
+    R0 = _turn_onto(np.asarray(T_start, float)[:3, :3], down)
+    p0, p1 = np.asarray(via, float), np.asarray(T_goal, float)[:3, 3]
+    turn = 0.0
+    if way != 0.0:
+        rel = R0.T @ np.asarray(T_goal, float)[:3, :3]  # a turn about the hand's z (both point down)
+        turn = float(wrap_angle(math.atan2(rel[1, 0], rel[0, 0])))
+        if way < 0.0 and abs(turn) > 1e-9:
+            turn -= math.copysign(2.0 * math.pi, turn)
+    n = max(2, int(math.ceil(abs(turn) / (0.5 * math.pi) - 1e-9)) + 1)
+    return [transform(R0 @ rot_z(k / n * turn), p0 + (k - 1) / (n - 1) * (p1 - p0)) for k in range(1, n + 1)]

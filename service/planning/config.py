@@ -63,6 +63,10 @@ class PlannerConfig:
             ``finger-aware`` ranking.
         off_centre_margin: a top grasp shifted away from a wall keeps this much (m) of
             the gap between object and fingertip.
+        palm_clearance: the rigid palm (:func:`service.planning.poses.palm_corners`)
+            keeps this far (m) from every bin wall at the grasp and pregrasp poses,
+            on the descent between them and along a wall or edge grasp's slide
+            (the arm's tracking and the walls' position are known to about 1 cm).
     """
 
     path_step: float = 0.05
@@ -77,6 +81,7 @@ class PlannerConfig:
     mpv_epsilon: float = 0.01
     collision_tolerance: float = 0.001
     off_centre_margin: float = 0.005
+    palm_clearance: float = 0.01
     stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9

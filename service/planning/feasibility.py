@@ -25,8 +25,10 @@ Grasps:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -38,7 +40,9 @@ from service.domain.world import RejectedCandidate
 from service.planning.config import PlannerConfig
 from service.planning.neighbours import Hit, Obstacles, pinned_under_fingertips
 from service.planning.placement import Placement
-from service.planning.poses import DOWN, CapabilityLike, planar_axis, tcp_pose, tilted
+from service.planning.poses import (
+    DOWN, CapabilityLike, palm_corners, planar_axis, tcp_pose, tilted, tool_rotations, wall_clearance,
+)
 
 UP = -DOWN
 
@@ -87,6 +91,11 @@ class Reach:
         self._t = self.T_robot_bin[:3, 3]
         self._dirs_bin = self.cmap.directions @ R  # rows: R^T d
 
+    @property
+    def directions_bin(self) -> np.ndarray:
+        """(D, 3) the map's approach directions in the bin frame."""
+        return self._dirs_bin
+
     def to_robot(self, p_bin: np.ndarray) -> np.ndarray:
         return p_bin @ self._R.T + self._t
 
@@ -127,6 +136,7 @@ class Reach:
         preferred: np.ndarray,
         max_angle: float,
         back_off: float | None = None,
+        refine: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Most-preferred reachable approach at each position.
 
@@ -136,6 +146,9 @@ class Reach:
             max_angle: largest angle from ``preferred`` (rad).
             back_off: when given, the pose ``back_off`` m back along the approach
                 (the pregrasp) must be reachable too.
+            refine: when given, ``refine(idx, mask)`` narrows the (k, D) mask of the
+                reachable directions (:attr:`directions_bin`) at ``positions[idx]``
+                (e.g. to those whose palm clears the walls).
 
         Returns:
             found (N,) bool, approach (N, 3) bin frame, reachability index (N,),
@@ -159,6 +172,8 @@ class Reach:
             ki, di = np.nonzero(mask)
             back = positions[idx][ki] - back_off * self._dirs_bin[di]
             mask[ki, di] = self.reachable_pairs(self.to_robot(back), di)
+        if refine is not None and mask.any():
+            mask = refine(idx, mask)
         score = np.where(mask, cos, -np.inf)
         best = score.argmax(axis=1)
         has = np.isfinite(score[np.arange(len(idx)), best])
@@ -168,6 +183,66 @@ class Reach:
         reach[idx] = res.reachability_index
         cap[idx] = res.capability_index
         return found, approach, reach, cap
+
+
+@dataclass(frozen=True)
+class PalmCheck:
+    """The rigid palm (:func:`~service.planning.poses.palm_corners`) against the bin walls.
+
+    Attributes:
+        walls: every wall of the bin (constraint or not), bin frame.
+        top: height of the walls' top above the bin floor, m.
+        hand: the hand's geometry.
+        clearance: the least distance (m) a pose keeps from every wall.
+    """
+
+    walls: tuple[Wall, ...]
+    top: float
+    hand: HandModel
+    clearance: float
+
+    @classmethod
+    def of(cls, obstacles: Obstacles, hand: HandModel, config: PlannerConfig) -> PalmCheck:
+        scene = obstacles.scene
+        return cls(tuple(scene.walls), float(scene.inner_size[2]), hand, config.palm_clearance)
+
+    def distance(self, T_bin_tcp: np.ndarray, yaw_free: bool = False) -> np.ndarray:
+        """(...,) least distance (m) of the palm to any wall for TCP poses (..., 4, 4)."""
+        C = palm_corners(T_bin_tcp, self.hand, yaw_free)
+        d = np.full(C.shape[:-2], np.inf)
+        for w in self.walls:
+            d = np.minimum(d, wall_clearance(C, w.point, w.inward, self.top))
+        return d
+
+    def blocking(self, T_bin_tcp: np.ndarray) -> tuple[str, ...]:
+        """Ids of the walls the palm comes closer to than ``clearance`` at any of the poses (..., 4, 4)."""
+        C = palm_corners(T_bin_tcp, self.hand)
+        return tuple(w.id for w in self.walls if (wall_clearance(C, w.point, w.inward, self.top) < self.clearance).any())
+
+    def approach_mask(
+        self, positions: np.ndarray, x_hints: np.ndarray, directions: np.ndarray, back_off: float, mask: np.ndarray
+    ) -> np.ndarray:
+        """(N, D) ``mask`` narrowed to the approaches whose palm keeps ``clearance``.
+
+        Args:
+            positions: (N, 3) grasp TCP positions, bin frame.
+            x_hints: (N, 3) the hand's x axis hint at each position.
+            directions: (D, 3) approach directions, bin frame.
+            back_off: the pregrasp's distance back along the approach, m; the grasp,
+                the pregrasp and the descent between them (every 2.5 cm) are checked.
+            mask: (N, D) the pairs to check; the others stay False.
+        """
+        out = np.asarray(mask, bool).copy()
+        ki, di = np.nonzero(out)
+        if len(ki) == 0:
+            return out
+        steps = np.linspace(0.0, back_off, max(2, int(math.ceil(back_off / 0.025)) + 1))
+        a = directions[di]  # (K, 3)
+        T = np.repeat(np.eye(4)[None, None], len(ki), axis=0).repeat(len(steps), axis=1)
+        T[:, :, :3, :3] = tool_rotations(a, x_hints[ki])[:, None]
+        T[:, :, :3, 3] = positions[ki][:, None, :] - steps[None, :, None] * a[:, None, :]
+        out[ki, di] = (self.distance(T) >= self.clearance).all(axis=1)
+        return out
 
 
 def top_candidates(
@@ -201,7 +276,25 @@ def top_candidates(
     if not fits:
         return out
     positions = np.array([[*centres.get(o.id, (o.x, o.y)), o.z] for o in fits])
-    found, approach, _, cap = reach.best(positions, DOWN, config.top_max_tilt, back_off=hand.pregrasp_height)
+    refine = None
+    if obstacles is not None:
+        palm = PalmCheck.of(obstacles, hand, config)
+        final_yaw = [placements[o.id].yaw if o.id in placements else axes.get(o.id, o.yaw + 0.5 * math.pi) for o in fits]
+        hints = np.array([planar_axis(y) for y in final_yaw])
+
+        def refine(idx: np.ndarray, mask: np.ndarray) -> np.ndarray:
+            return palm.approach_mask(positions[idx], hints[idx], reach.directions_bin, hand.pregrasp_height, mask)
+
+    found, approach, _, cap = reach.best(positions, DOWN, config.top_max_tilt, back_off=hand.pregrasp_height, refine=refine)
+    palm_blocked: set[int] = set()
+    if refine is not None and not found.all():
+        # no approach keeps the palm off the walls: the most vertical reachable one is
+        # kept, its placement infeasible (as with a fingertip in a wall), so that a
+        # push off the wall is planned for it
+        lost = np.nonzero(~found)[0]
+        f2, a2, _, c2 = reach.best(positions[lost], DOWN, config.top_max_tilt, back_off=hand.pregrasp_height)
+        found[lost], approach[lost], cap[lost] = f2, a2, c2
+        palm_blocked = set(lost[f2].tolist())
     for i, o in enumerate(fits):
         if not found[i]:
             out.append(RejectedCandidate(o.id, "top", "unreachable", detail="no reachable approach for grasp and pregrasp"))
@@ -218,9 +311,11 @@ def top_candidates(
             pinned = pinned_under_fingertips(
                 obstacles, tips, hand.finger_width, support_height=o.support_height, exclude={o.id}
             )
+        placement = placements.get(o.id)
+        if i in palm_blocked and placement is not None:
+            placement = dataclasses.replace(placement, feasible=False)
         out.append(
-            Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0, (), pinned,
-                      placements.get(o.id))
+            Candidate(o.id, "top", None, grasp, pregrasp, float(cap[i]), neighbourhoods[o.id], 0.0, (), pinned, placement)
         )
     return out
 
@@ -246,14 +341,43 @@ def _slide(
 
 
 def _path_poses(
-    obj: PlacedObject, direction: np.ndarray, distances: np.ndarray, reach: Reach, config: PlannerConfig
-) -> tuple[np.ndarray, list[tuple[Pose6D, float, float]]]:
+    obj: PlacedObject,
+    direction: np.ndarray,
+    distances: np.ndarray,
+    reach: Reach,
+    config: PlannerConfig,
+    palm: PalmCheck | None = None,
+) -> tuple[str | None, list[tuple[Pose6D, float, float]]]:
+    """The slide's TCP poses on the object's top, ``distances`` (K,) m along ``direction``
+    (2,), all in one orientation: the hand holds its pose while it drags the object.
+
+    The approach is the most vertical one within ``top_max_tilt`` that is reachable at
+    the start (the contact) and at every pose, with the palm clear of the walls
+    (``palm``) at each; x points along the slide (the thumb trails). Returns why no
+    such approach exists (None when one does) and (pose, reachability, capability)
+    per pose.
+    """
     top = obj.z + 0.5 * obj.entry.height
-    pts = np.array([[obj.x + direction[0] * s, obj.y + direction[1] * s, top] for s in distances])
-    found, approach, r, c = reach.best(pts, DOWN, config.top_max_tilt)
+    pts = np.array([[obj.x + direction[0] * s, obj.y + direction[1] * s, top] for s in (0.0, *distances)])
     x_hint = np.array([direction[0], direction[1], 0.0])
-    poses = [(tcp_pose(pts[i], approach[i], x_hint), float(r[i]), float(c[i])) for i in range(len(pts))]
-    return found, poses
+    dirs = reach.directions_bin
+    mask = reach.reachable_mask(reach.to_robot(pts)) & (dirs @ DOWN >= math.cos(config.top_max_tilt) - 1e-9)[None]
+    lost = ~mask.any(axis=1)
+    if lost[1:].any():
+        return f"intermediate pose {int(np.argmax(lost[1:]))} unreachable", []
+    if lost[0]:
+        return "the contact pose on the object's top is unreachable", []
+    if palm is not None:
+        mask = palm.approach_mask(pts, np.tile(x_hint, (len(pts), 1)), dirs, 0.0, mask)
+    common = mask.all(axis=0)
+    if not common.any():
+        return "no one hand orientation reaches every slide pose with the palm off the walls", []
+    best = int(np.argmax(np.where(common, dirs @ DOWN, -np.inf)))
+    a = dirs[best]
+    res = reach.cmap.query(reach.to_robot(pts[1:]), np.tile(reach.cmap.directions[best], (len(distances), 1)))
+    poses = [(tcp_pose(p, a, x_hint), float(r), float(c))
+             for p, r, c in zip(pts[1:], res.reachability_index, res.capability_index)]
+    return None, poses
 
 
 @dataclass(frozen=True)
@@ -359,11 +483,15 @@ def _constraint_grasp(
     """
     obstacles, reach, hand, config = around.obstacles, around.reach, around.hand, around.config
     distances = _path_distances(travel, config.path_step)
-    found, path = _path_poses(obj, direction, distances, reach, config)
-    if not found.all():
-        k = int(np.argmin(found))
-        return RejectedCandidate(obj.id, kind, "path_unreachable", (), constraint_id, detail=f"intermediate pose {k} unreachable")
-    g_found, g_app, _, g_cap = reach.best(grasp_position[None], approach, config.edge_max_tilt, back_off=hand.pregrasp_height)
+    palm = PalmCheck.of(obstacles, hand, config)
+    lost, path = _path_poses(obj, direction, distances, reach, config, palm)
+    if lost is not None:
+        return RejectedCandidate(obj.id, kind, "path_unreachable", (), constraint_id, detail=lost)
+    def palm_clear(idx: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        return palm.approach_mask(grasp_position[None], x_hint[None], reach.directions_bin, hand.pregrasp_height, mask)
+
+    g_found, g_app, _, g_cap = reach.best(grasp_position[None], approach, config.edge_max_tilt,
+                                          back_off=hand.pregrasp_height, refine=palm_clear)
     if not g_found[0]:
         return RejectedCandidate(obj.id, kind, "unreachable", (), constraint_id, detail=f"final {kind} grasp unreachable")
     a = g_app[0]

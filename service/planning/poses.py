@@ -11,6 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
+from spatial.hand import HandGeometry
 from spatial.transforms import Pose6D, rot_z, transform
 
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -21,15 +22,26 @@ def tool_rotation(approach: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
 
     Both (3,) in the same frame; ``x_hint`` must not be parallel to ``approach``.
     """
-    z = approach / np.linalg.norm(approach)
-    x = x_hint - (x_hint @ z) * z
-    n = np.linalg.norm(x)
-    if n < 1e-9:
-        x = np.cross(z, [0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
-        n = np.linalg.norm(x)
-    x = x / n
-    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
-    return np.stack([x, y, z], axis=1)
+    return tool_rotations(approach, x_hint)
+
+
+def tool_rotations(approach: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) :func:`tool_rotation` of approaches and hints (..., 3), broadcast.
+
+    Where a hint is parallel to its approach, x is taken across the approach and the
+    bin's y (or x when the approach lies along y).
+    """
+    z = np.asarray(approach, float)
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    h = np.broadcast_to(np.asarray(x_hint, float), np.broadcast_shapes(z.shape, np.shape(x_hint)))
+    z = np.broadcast_to(z, h.shape)
+    x = h - np.sum(h * z, axis=-1, keepdims=True) * z
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    fallback = np.where(np.abs(z[..., 1:2]) < 0.9, np.cross(z, [0.0, 1.0, 0.0]), np.cross(z, [1.0, 0.0, 0.0]))
+    x = np.where(n < 1e-9, fallback, x)
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=-1)
 
 
 def planar_axis(yaw: float) -> np.ndarray:
@@ -71,3 +83,53 @@ def turn_hand(pose: Pose6D, angle: float) -> Pose6D:
     sign = -1.0 if T[2, 2] < 0.0 else 1.0
     T[:3, :3] = T[:3, :3] @ rot_z(sign * angle)
     return Pose6D.from_matrix(T)
+
+
+def palm_corners(T_frame_tcp: np.ndarray, hand: HandGeometry, yaw_free: bool = False) -> np.ndarray:
+    """(..., 8, 3) corners of the rigid palm box for TCP poses ``T_frame_tcp`` (..., 4, 4).
+
+    The box spans ``palm_half_extent`` in the TCP's x and y and, along -z, from the
+    palm (``palm_height`` above the fingertip plane) to the flange (``flange_offset``);
+    the compliant fingers below it are not part of it. ``yaw_free``: both half
+    extents are the larger one, so the box holds the palm at every turn of the hand
+    about its approach (for a pose whose final yaw is chosen later).
+    """
+    T = np.asarray(T_frame_tcp, float)
+    hx, hy = hand.palm_half_extent
+    if yaw_free:
+        hx = hy = max(hx, hy)
+    local = np.array([[sx * hx, sy * hy, -z] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)
+                      for z in (hand.palm_height, hand.flange_offset)])
+    return np.einsum("...ij,kj->...ki", T[..., :3, :3], local) + T[..., None, :3, 3]
+
+
+_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
+
+
+def wall_clearance(points: np.ndarray, wall_point: np.ndarray, wall_inward: np.ndarray, wall_top: float) -> np.ndarray:
+    """(...,) distance (m) from the convex hull of ``points`` (..., K, 3) to a bin wall.
+
+    The wall is everything at or beyond its inner face (the line through
+    ``wall_point`` (2,) with inward normal ``wall_inward`` (2,)) and below its top
+    ``wall_top`` (m, bin frame): the distance is taken in the wall's cross-section
+    (inward distance, height), exact for a convex hull, 0 where the hull touches or
+    enters the wall. Bin frame throughout.
+    """
+    P = np.asarray(points, float)
+    u = (P[..., :2] - np.asarray(wall_point, float)) @ np.asarray(wall_inward, float)  # > 0 inside the bin
+    v = P[..., 2] - wall_top  # > 0 above the top
+    k = P.shape[-2]
+    pairs = _PAIRS if k == 8 else np.array([(i, j) for i in range(k) for j in range(i + 1, k)] or [(0, 0)])
+    ua, ub = u[..., pairs[:, 0]], u[..., pairs[:, 1]]
+    va, vb = v[..., pairs[:, 0]], v[..., pairs[:, 1]]
+    du, dv = ub - ua, vb - va
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_u = np.where(np.abs(du) > 1e-12, -ua / du, 0.0)
+        t_v = np.where(np.abs(dv) > 1e-12, -va / dv, 0.0)
+        n2 = du * du + dv * dv
+        t_o = np.where(n2 > 1e-18, -(ua * du + va * dv) / n2, 0.0)
+    ts = np.clip(np.stack([np.zeros_like(ua), np.ones_like(ua), t_u, t_v, t_o], axis=-1), 0.0, 1.0)
+    uu = ua[..., None] + ts * du[..., None]
+    vv = va[..., None] + ts * dv[..., None]
+    d = np.hypot(np.maximum(uu, 0.0), np.maximum(vv, 0.0))
+    return d.min(axis=(-1, -2))

@@ -8,8 +8,14 @@ robot frame through ``T_robot_bin``.
 Grasps:
 - top: TCP at the object's centre, thumb-to-fingers axis across the minor axis, the
   approach within ``top_max_tilt`` of straight down (the most vertical reachable
-  direction is taken); the grasp and the pregrasp (``hand.pregrasp_height`` back
-  along the approach) must be reachable; the object's width must fit the aperture.
+  direction whose rigid palm keeps ``palm_clearance`` from every bin wall at the
+  grasp, the pregrasp and the descent between them, at the yaw the finger placement
+  chose: beside a wall the approach leans toward it and the palm away); the grasp
+  and the pregrasp (``hand.pregrasp_height`` back along the approach) must be
+  reachable; the object's width must fit the aperture. Where every reachable
+  approach brings the palm to a wall, the most vertical one is kept with its
+  placement marked infeasible, as for a fingertip in a wall (a push off the wall is
+  planned for it).
 - wall: the hand presses on the object and slides it along the wall's normal until it
   touches the wall; then grasps it with the fingers on the wall side and the approach
   tilted toward the wall by ``wall_tilt``. Feasible when the swept path is free, the
@@ -21,6 +27,11 @@ Grasps:
   pointing across the edge and pitched down by ``edge_pitch``. Feasible under the
   same three conditions; the interaction region is the space beyond the edge that
   the hand needs (overhang + a finger width deep).
+
+The slide of a wall or edge grasp (the contact on the object's top and every path
+pose) holds one hand orientation: the most vertical approach within
+``top_max_tilt`` that is reachable at all of them with the palm clear of the walls;
+the final pinch's approach keeps the palm clear too.
 """
 
 from __future__ import annotations

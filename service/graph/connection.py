@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import fcntl
+import logging
 import os
 import re
 import threading
@@ -39,6 +40,7 @@ import kuzu
 
 import graph_schema
 import queries
+from service.graph import migrate
 from service.errors import ConflictError, StoreError
 
 #: File name of the database inside a data directory.
@@ -51,6 +53,24 @@ KUZU_ERRORS = (RuntimeError, ValueError, TypeError, OverflowError)
 _PARAM_REF = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)")
 
 R = TypeVar("R")
+
+log = logging.getLogger(__name__)
+
+
+def current_layout() -> str:
+    """This program's table layout: ``<SCHEMA_VERSION>/<DDL fingerprint>``."""
+    return f"{graph_schema.SCHEMA_VERSION}/{graph_schema.fingerprint()}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Migrated:
+    """A migration that ran at open: the layouts, where the old file went, what was carried
+    (rows per node table, edges per relation table)."""
+
+    old_layout: str
+    new_layout: str
+    backup: Path
+    counts: dict[str, int]
 
 
 def database_path(data_dir: str | os.PathLike[str]) -> Path:
@@ -136,18 +156,14 @@ class Database:
         self._closed = False
         self._prepared: dict[str, tuple[kuzu.PreparedStatement, frozenset[str]]] = {}
         self._lock_file: int | None = None
+        self._engine_args = (int(buffer_pool_mb), int(max_db_gb), int(max_threads))
+        #: What a migration from another layout carried over (None when none ran).
+        self.migrated: Migrated | None = None
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._acquire_file_lock()
-            self._db = kuzu.Database(
-                str(self.path),
-                buffer_pool_size=int(buffer_pool_mb) * 1024 * 1024,
-                max_db_size=int(max_db_gb) * 1024**3,
-                max_num_threads=int(max_threads),
-                auto_checkpoint=False,
-            )
-            self.conn = kuzu.Connection(self._db, num_threads=int(max_threads))
-            self.query_conn = kuzu.Connection(self._db, num_threads=int(max_threads))
+            self._open_engine()
+            self._migrate_if_needed()
             self._apply_schema()
         except OSError as exc:
             self._release()
@@ -160,6 +176,60 @@ class Database:
             raise
 
     # -- lifecycle --------------------------------------------------------------------
+
+    def _open_engine(self) -> None:
+        buffer_pool_mb, max_db_gb, max_threads = self._engine_args
+        self._db = kuzu.Database(
+            str(self.path),
+            buffer_pool_size=buffer_pool_mb * 1024 * 1024,
+            max_db_size=max_db_gb * 1024**3,
+            max_num_threads=max_threads,
+            auto_checkpoint=False,
+        )
+        self.conn = kuzu.Connection(self._db, num_threads=max_threads)
+        self.query_conn = kuzu.Connection(self._db, num_threads=max_threads)
+
+    def _close_engine(self) -> None:
+        self._prepared.clear()
+        for name in ("query_conn", "conn", "_db"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                try:
+                    obj.close()
+                except RuntimeError:  # pragma: no cover - closing is best effort
+                    pass
+                setattr(self, name, None)
+
+    def _migrate_if_needed(self) -> None:
+        """Carry a database of another layout over to this one (:mod:`.migrate`),
+        keeping the old file as a backup; a failure puts the old file back."""
+        layout = current_layout()
+        old = migrate.stored_layout(self.conn)
+        if old is None or old == layout:
+            return
+        self.conn.execute("CHECKPOINT")
+        try:
+            dump = migrate.read_durable(self.conn)
+        except migrate.MigrationError as exc:
+            raise StoreError(f"{self.path} was written with another table layout ({old}) and cannot be read: {exc}") from None
+        self._close_engine()
+        backup = migrate.backup_name(self.path, old)
+        moved = migrate.move_aside(self.path, backup)
+        try:
+            self._open_engine()
+            self._apply_schema()
+            migrate.write_durable(self.conn, dump)
+            self.conn.execute("CHECKPOINT")
+        except (migrate.MigrationError, StoreError, RuntimeError) as exc:
+            self._close_engine()
+            migrate.put_back(self.path, moved)
+            raise StoreError(
+                f"{self.path} was written with another table layout ({old}, this program has {layout}) "
+                f"and could not be carried over ({exc}); the file is left as it was"
+            ) from None
+        self.migrated = Migrated(old, layout, backup, dump.counts())
+        log.warning("graph store %s: carried layout %s over to %s (%s); the old file is %s",
+                    self.path, old, layout, ", ".join(f"{k} {v}" for k, v in self.migrated.counts.items()), backup)
 
     def _acquire_file_lock(self) -> None:
         fd = os.open(f"{self.path}.lock", os.O_RDWR | os.O_CREAT, 0o644)
@@ -188,7 +258,7 @@ class Database:
             for name in names:
                 if tables.get(name.lower()) != kind:
                     raise StoreError(f"{self.path}: table {name} is missing or not a {kind} table")
-        layout = f"{graph_schema.SCHEMA_VERSION}/{graph_schema.fingerprint()}"
+        layout = current_layout()
         meta = self.fetch("meta_get", _MetaRow, {"key": "schema"})
         if not meta:
             self.exec("meta_set", {"key": "schema", "value": layout})
@@ -212,13 +282,7 @@ class Database:
             self._release()
 
     def _release(self) -> None:
-        for name in ("query_conn", "conn", "_db"):
-            obj = getattr(self, name, None)
-            if obj is not None:
-                try:
-                    obj.close()
-                except RuntimeError:  # pragma: no cover - closing is best effort
-                    pass
+        self._close_engine()
         if self._lock_file is not None:
             os.close(self._lock_file)  # closing the descriptor drops the flock
             self._lock_file = None

@@ -677,14 +677,3 @@ def test_committed_writes_survive_a_kill(tmp_path):
         seqs = [e["seq"] for e in s.orders.events("o-1")]
         assert seqs == list(range(1, len(seqs) + 1)) and len(seqs) >= acknowledged
         assert s.orders.get("o-1").last_seq == len(seqs)
-
-
-def test_a_database_of_another_layout_is_refused(tmp_path):
-    path = tmp_path / "graph.kuzu"
-    with GraphStore(path) as s:
-        with s.database.session():
-            s.database.exec("meta_set", {"key": "schema", "value": "0/0000"})
-    with pytest.raises(StoreError, match="another table layout"):
-        GraphStore(path)
-    with pytest.raises(StoreError, match="another table layout"):  # and the path is free again
-        GraphStore(path)

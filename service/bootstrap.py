@@ -26,7 +26,7 @@ from service.errors import ValidationError
 from service.execution.cell import Cell, check_adapter_names, open_cell
 from service.execution.runner import RunnerConfig
 from service.execution.service import OrderService
-from service.graph.store import GraphStore
+from service.graph.store import GraphStore, database_path
 from service.pipeline import Planner
 from service.planning.config import DEFAULT_CONFIG, PlannerConfig
 
@@ -42,7 +42,7 @@ class Runtime:
 
     Attributes:
         settings: the validated settings the parts were built from.
-        store: the graph store under ``settings.data_dir / "graph"``.
+        store: the graph store, :func:`~service.graph.database_path` of ``settings.data_dir``.
         maps: the capability map library (cache ``settings.capability_cache_dir()``).
         capability: the map covering a bin, from ``maps`` (the planner's ``capability_for``).
         planner: the planner.
@@ -84,7 +84,7 @@ def open_runtime(
     catalog on first use, and build the capability maps and the planner."""
     root = settings.data_dir
     root.mkdir(parents=True, exist_ok=True)
-    store = GraphStore(root / "graph", retention=settings.retention)
+    store = GraphStore(database_path(root), retention=settings.retention)
     store.operator.configure(
         workers=settings.query_workers, memory_mb=settings.query_memory_mb, max_bytes=settings.query_max_bytes,
         max_staleness_s=settings.query_max_staleness_s,

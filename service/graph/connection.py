@@ -44,7 +44,7 @@ from service.graph import migrate
 from service.errors import ConflictError, StoreError
 
 #: File name of the database inside a data directory.
-DATABASE_FILE = "graph.kuzu"
+DATABASE_FILE = "graph"
 
 #: What Kuzu raises: RuntimeError from the engine, ValueError / TypeError / OverflowError
 #: when a Python value cannot be converted to a parameter.

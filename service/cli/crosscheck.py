@@ -25,6 +25,9 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
         raise ValidationError("--scenes", "must be >= 1")
     s = crosscheck(range(args.seed, args.seed + args.scenes)).summary()
     m = s["confusion"]
+    if args.json:  # stdout holds the JSON document alone
+        print(json.dumps(s))
+        return 0
     print(f"{s['attempts']} attempts on {args.scenes} bins; agreement {100 * s['agreement']:.1f} %")
     print("                    mujoco delivered  mujoco failed")
     print(f"sim delivered       {m['sim_delivered/mujoco_delivered']:>16}  {m['sim_delivered/mujoco_failed']:>13}")
@@ -34,6 +37,4 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
             print(f"  {key}: {n}")
     print(f"mujoco attempt wall p50 {s['mujoco_attempt_wall_s_p50']:.2f} s, p95 {s['mujoco_attempt_wall_s_p95']:.2f} s; "
           f"build p50 {s['mujoco_build_ms_p50']:.1f} ms")
-    if args.json:
-        print(json.dumps(s))
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -62,7 +63,9 @@ def run_demo(
 
 def cmd_demo(args: argparse.Namespace) -> int:
     doc = _scene_doc(args)
-    summary = run_demo(doc, seed=args.seed, data_dir=args.data_dir, log=print, camera=args.sim_camera,
+    # with --json, stdout holds the JSON document alone; the order's narration goes to stderr
+    say = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    summary = run_demo(doc, seed=args.seed, data_dir=args.data_dir, log=say, camera=args.sim_camera,
                        cell=args.cell, frames=args.frames)
     if args.json:
         print(json.dumps(summary))

@@ -112,8 +112,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                 cache_dir=cache_dir)
     finally:
         engine.close()
+    # with --json, stdout holds the JSON document alone; the lines for people go to stderr
+    say = sys.stderr if args.json else sys.stdout
     if args.resume:
-        print(f"resumed {campaign.resumed} logged episodes, ran {campaign.ran}")
+        print(f"resumed {campaign.resumed} logged episodes, ran {campaign.ran}", file=say)
     by_config = {c.label: [r for r in campaign.records if r["config"] == c.label] for c in configs}
     results = [aggregate(by_config[c.label], c) for c in configs]
     for r in results:
@@ -122,12 +124,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             f"({100 * r['success_rate']:.1f} %)  orders completed {r['orders_completed']}/{r['episodes']}  "
             f"attempts/delivered item {r['attempts_per_delivered_item']:.2f} (actions {r['actions']})  "
             f"damaged {r['damaged']}  cycle {r['cycle_time_s_per_item']:.1f} s/item  "
-            f"plan {r['planning_ms_per_iteration']:.1f} ms/iter  compute p50 {r['compute_s_per_episode_p50']:.2f} s/episode"
+            f"plan {r['planning_ms_per_iteration']:.1f} ms/iter  compute p50 {r['compute_s_per_episode_p50']:.2f} s/episode",
+            file=say,
         )
     paths = write_results(results, out)
     if args.compare:
         paths["chart"] = bar_chart(results, out / "evaluation.png")
-    print("wrote " + ", ".join(paths.values()))
+    print("wrote " + ", ".join(paths.values()), file=say)
     if args.json:
         summary = {k: results[0][k] for k in SUMMARY_KEYS}
         if args.compare:

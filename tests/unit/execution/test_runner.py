@@ -151,28 +151,31 @@ def test_cancel_request_stops_before_the_next_attempt(planner, catalog):
     assert o.state == "queued" and o.attempts == () and o.pending() == o.items  # the input is a value: unchanged
 
 
-def test_demo_cli_prints_a_json_summary_last(tmp_path, capsys):
+def test_demo_cli_prints_a_json_summary_and_narrates_on_stderr(tmp_path, capsys):
     import json
 
     from service.cli import main
 
     assert main(["demo", "--scenario", "exp2-uncertainty", "--data-dir", str(tmp_path), "--json"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
-    summary = json.loads(lines[-1])
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)  # stdout is the JSON document alone
+    lines = captured.err.strip().splitlines()
     assert [d["type"] for d in summary["delivered"]] == ["apple"] and summary["failed"] == [] and summary["damaged"] == []
     assert set(summary["delivered"][0]) >= {"object_id", "type", "grasp_type", "attempts"}
-    assert any("delivered" in line for line in lines[:-1])
+    assert any("delivered" in line for line in lines)
 
 
 @pytest.mark.slow
-def test_evaluate_cli_writes_results_and_a_json_line(tmp_path, capsys):
+def test_evaluate_cli_writes_results_and_a_json_document(tmp_path, capsys):
     import json
 
     from service.cli import main
 
     args = ["evaluate", "--scenes", "2", "--objects", "6", "--order-size", "2", "--workers", "1", "--json"]
     assert main([*args, "--out", str(tmp_path)]) == 0
-    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)  # stdout is the JSON document alone
+    assert "delivered" in captured.err and "wrote" in captured.err
     assert {"success_rate", "orders_completed", "attempts_per_item", "damaged"} <= set(result)
     assert result["episodes"] == 2 and result["items_ordered"] == 2 * 2
     # the summary is what the episodes add up to

@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from service.domain.catalog import CatalogEntry
-from spatial.footprint import penetration, rectangle, shape_footprint
+from spatial.footprint import bounding_radius, penetration, rectangle, shape_footprint
 from spatial.transforms import planar_transform
 from spatial.walls import bin_wall_slabs
 from service.domain.validation import parse_model
@@ -306,13 +306,15 @@ def resolve_scene(scene: Scene, catalog: Mapping[str, CatalogEntry]) -> Resolved
             PlacedObject(o.id, o.type, entry, o.pose.x, o.pose.y, z, o.pose.yaw, vision, support, poly, o.position_sigma)
         )
 
+    circles = [bounding_radius(a.footprint) for a in placed]  # footprints whose circles are apart do not overlap
     for i, a in enumerate(placed):
         if a.support == "floor":
             for t in tables:
                 if penetration(t.polygon, a.footprint)[0] > OVERLAP_TOLERANCE:
                     raise SceneError(f"objects[{i}].pose", f"{a.id} stands inside table {t.id}")
-        for b in placed[:i]:
-            if a.support != b.support:
+        (ca, ra) = circles[i]
+        for b, (cb, rb) in zip(placed[:i], circles):
+            if a.support != b.support or math.hypot(*(ca - cb)) > ra + rb:
                 continue
             if penetration(a.footprint, b.footprint)[0] > OVERLAP_TOLERANCE:
                 raise SceneError(f"objects[{i}].pose", f"{a.id} overlaps {b.id}")

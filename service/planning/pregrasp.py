@@ -326,8 +326,26 @@ def _lacks(scene: ResolvedScene, tips: np.ndarray, r: float) -> list[tuple[objec
     return out
 
 
+@dataclass(frozen=True)
+class _SceneGeometry:
+    """Per-object geometry of one scene that every shove of a push search reads: the
+    enclosing circle (centre (2,), radius m) and the edge normals (N, 2) of each
+    footprint, in ``scene.objects`` order (bin frame)."""
+
+    centres: tuple[np.ndarray, ...]
+    radii: tuple[float, ...]
+    normals: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, scene: ResolvedScene) -> "_SceneGeometry":
+        circles = [bounding_radius(b.footprint) for b in scene.objects]
+        return cls(tuple(c for c, _ in circles), tuple(r for _, r in circles),
+                   tuple(edge_normals(b.footprint) for b in scene.objects))
+
+
 def _shove(scene: ResolvedScene, mover_id: str, delta: np.ndarray, tolerance: float,
-           mass_limit: float, config_margin: float = 0.005, max_depth: int = 3) -> tuple[ResolvedScene, tuple[str, ...]] | None:
+           mass_limit: float, config_margin: float = 0.005, max_depth: int = 3,
+           geometry: _SceneGeometry | None = None) -> tuple[ResolvedScene, tuple[str, ...]] | None:
     """The scene after ``mover_id`` slides by ``delta`` (2,) m, shoving what it meets.
 
     Every object the swept footprint of a moving object overlaps is shoved out of that
@@ -337,11 +355,11 @@ def _shove(scene: ResolvedScene, mover_id: str, delta: np.ndarray, tolerance: fl
     the push, the chain is deeper than ``max_depth``, or
     the mass moved exceeds ``mass_limit`` (kg). Objects not taller than
     ``config_margin`` above the mover's support (a ticket) are passed over. Returns
-    the scene and the shoved ids."""
+    the scene and the shoved ids. ``geometry``: :meth:`_SceneGeometry.of` ``scene``,
+    when the caller has it already."""
     o = scene.object(mover_id)
     floor = o.support_height + config_margin
-    circles = [bounding_radius(b.footprint) for b in scene.objects]
-    centres, radii = [c for c, _ in circles], [r for _, r in circles]
+    geo = geometry if geometry is not None else _SceneGeometry.of(scene)
     after = scene
     mass = 0.0
     moving: list[tuple[PlacedObject, np.ndarray, int]] = [(o, np.asarray(delta, float), 0)]
@@ -362,12 +380,17 @@ def _shove(scene: ResolvedScene, mover_id: str, delta: np.ndarray, tolerance: fl
         u = step / (float(np.hypot(*step)) + 1e-15)
         after = after.moved(body.id, body.x + float(step[0]), body.y + float(step[1]))
         c_s, r_s = bounding_radius(swept)
-        for b, c_b, r_b in zip(scene.objects, centres, radii):
+        swept_normals = final_normals = None  # computed for the first object met
+        for b, c_b, r_b, n_b in zip(scene.objects, geo.centres, geo.radii, geo.normals):
             if b.id in done or b.z + 0.5 * b.entry.height <= floor or np.hypot(*(c_b - c_s)) > r_s + r_b:
                 continue
-            if penetration(swept, b.footprint)[0] <= tolerance:
+            if swept_normals is None:
+                swept_normals = edge_normals(swept)
+            if penetration(swept, b.footprint, swept_normals, n_b)[0] <= tolerance:
                 continue
-            d_out, n_out = penetration(final, b.footprint)
+            if final_normals is None:
+                final_normals = edge_normals(final)
+            d_out, n_out = penetration(final, b.footprint, final_normals, n_b)
             if d_out <= tolerance:
                 continue
             if float(n_out @ u) < 0.0 or depth + 1 > max_depth:
@@ -415,6 +438,7 @@ def push_off_wall(
     combined = sum((lack + limits.clearance) * np.asarray(w.inward, float) for w, lack in lacks)
     base = math.atan2(float(combined[1]), float(combined[0]))
     rebuilds = 0
+    geometry: _SceneGeometry | None = None
     for turn in fan_deg:
         ang = base + math.radians(turn)
         u = np.array([math.cos(ang), math.sin(ang)])
@@ -425,7 +449,10 @@ def push_off_wall(
         if dist > limits.max_distance:
             continue
         delta = dist * u
-        shoved = _shove(scene, o.id, delta, config.collision_tolerance, mass_limit, config.obstacle_margin)
+        if geometry is None:
+            geometry = _SceneGeometry.of(scene)
+        shoved = _shove(scene, o.id, delta, config.collision_tolerance, mass_limit, config.obstacle_margin,
+                        geometry=geometry)
         if shoved is None:
             continue
         after, moved = shoved

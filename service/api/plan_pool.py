@@ -7,10 +7,13 @@ step of a scene document in ``workers`` processes (spawned, so no Kùzu or threa
 state is inherited): each has its own planner, with the capability maps of the data
 directory's cache and no store. A worker validates the scene, checks that a
 capability map covers its bin, plans, and returns the plan with the checked columns
-of its world model (:func:`~service.graph.rows.world_model_rows`); the server writes
-them as the snapshot in its graph, so the answer is the one
-that planning in the process gives (the plan names the stored snapshot; its
-``timing_ms.store`` is the server's write).
+of its world model (:func:`~service.graph.rows.world_model_rows`); the server hands
+them to its graph store's writer (:meth:`~service.graph.snapshots.SnapshotStore.save_rows_later`)
+and answers without waiting for the write, so the answer is the one that planning in
+the process gives. The plan names its snapshot, whose id the store holds pending
+until it lands: reading the world model, listing the snapshots, an operator query or
+an attempt naming it wait for the write. ``timing_ms.store`` is the time the answer
+waited for the store (accepting the snapshot).
 
 The worker's planner ranks the grasps of the world model it built, which are the
 records the store reads back for the same world model. A pool that broke (a worker
@@ -165,7 +168,8 @@ class PlanPool:
         self, doc: Any, catalog: Mapping[str, Any], order: Sequence[str] | None, ranking: str
     ) -> dict[str, Any] | MapNeeded:
         """The plan of a scene document (as :func:`service.simulation.plan_scene_document`),
-        its world model stored as a snapshot; :class:`MapNeeded` when no capability map
+        its world model accepted for storing as a snapshot (written behind the
+        answer, see the module docstring); :class:`MapNeeded` when no capability map
         covers the bin yet (nothing is stored). Raises ``SceneError`` (or the
         ``ValidationError`` planning raised) for a scene that breaks the rules."""
         pool = self._executor()
@@ -185,7 +189,7 @@ class PlanPool:
             return value
         plan, rows = value
         t0 = time.perf_counter()
-        self._store.snapshots.save_rows(rows)
+        self._store.snapshots.save_rows_later(rows)
         plan.setdefault("timing_ms", {})["store"] = round((time.perf_counter() - t0) * 1e3, 3)
         return plan
 

@@ -7,7 +7,8 @@ and perceived through its camera and what was seen is planned (listed under
 Either way the world model is stored as a snapshot in the graph (a mutation: the
 bearer token applies), and a refused request stores nothing. A scene is planned in
 one of the server's planning processes (:mod:`service.api.plan_pool`) once they have
-started, so that planning clients do not slow the other requests.
+started, so that planning clients do not slow the other requests; its snapshot is then
+written behind the answer, and reading the world model it names waits for the write.
 """
 
 from __future__ import annotations

@@ -25,17 +25,20 @@ from service.graph import fields, readonly
 from service.errors import ValidationError
 from service.graph.connection import Database
 from service.graph.sandbox import QuerySandbox
+from service.graph.snapshots import PendingWrites
 
 
 class OperatorQueries:
     """Read-only operator queries on one database (workers start at the first query or
-    at :meth:`start`)."""
+    at :meth:`start`); with ``pending`` (the snapshot store's), a query first waits for
+    the snapshots accepted but not written yet."""
 
     def __init__(
         self, db: Database, *, workers: int = 2, memory_mb: int = 1024, max_bytes: int = 8 * 1024 * 1024,
-        max_staleness_s: float = 0.0,
+        max_staleness_s: float = 0.0, pending: PendingWrites | None = None,
     ) -> None:
         self._db = db
+        self._pending = pending
         self._options = {"workers": workers, "memory_mb": memory_mb, "max_bytes": max_bytes,
                          "max_staleness_s": max_staleness_s}
         self._sandbox: QuerySandbox | None = None
@@ -87,5 +90,7 @@ class OperatorQueries:
         row_limit = fields.limit(row_limit, "row_limit", maximum=100_000)
         readonly.check_read_only(cypher)
         checked = readonly.check_params(params)
+        if self._pending is not None:
+            self._pending.wait_all()  # the query sees every snapshot an answer has named
         self._db.check_open()
         return self.start().run(cypher, checked, timeout_s=float(timeout_s), row_limit=row_limit)

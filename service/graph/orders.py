@@ -25,7 +25,7 @@ from service.errors import NotFoundError, ValidationError
 from service.graph import fields
 from service.graph.connection import Database
 from service.graph.rows import node_key
-from service.graph.snapshots import Pins
+from service.graph.snapshots import PendingWrites, Pins
 
 _ORDER_COLUMNS = {"id", "state", "items", "reason", "created_at", "updated_at", "last_seq"}
 #: Fields of an order document that are not kept in its ``data`` (the attempts are nodes).
@@ -123,11 +123,16 @@ class OrderStore:
         db: the open database.
         pins: the snapshots that unfinished orders keep (shared with the snapshot store).
         finished_states: order states after which an order's snapshots may go.
+        pending: snapshots accepted but not written yet (shared with the snapshot
+            store); an attempt that refers to one waits until it is written.
     """
 
-    def __init__(self, db: Database, *, pins: Pins, finished_states: Iterable[str]) -> None:
+    def __init__(
+        self, db: Database, *, pins: Pins, finished_states: Iterable[str], pending: PendingWrites | None = None
+    ) -> None:
         self._db = db
         self._pins = pins
+        self._pending = pending
         self.finished_states = tuple(finished_states)
 
     def _order_params(self, order: Order) -> dict[str, Any]:
@@ -189,6 +194,7 @@ class OrderStore:
         params = self._attempt_params(doc, fields.text(attempt.stiffness, "stiffness", max_len=64),
                                       fields.optional_time(attempt.stiffness_value, "stiffness_value"))
         event = self._event_params(order_params["id"], "attempt", attempt.to_dict(), None)
+        self._snapshot_landed(params["snapshot_id"])
         db = self._db
         with db.session():
             with db.transaction():
@@ -282,6 +288,7 @@ class OrderStore:
         if not isinstance(attempt, dict):
             raise ValidationError("attempt", "must be an object")
         params = self._attempt_params(attempt, *fields.stiffness(attempt.get("stiffness")))
+        self._snapshot_landed(params["snapshot_id"])
         db = self._db
         with db.session():
             with db.transaction():
@@ -307,6 +314,12 @@ class OrderStore:
             "detail": fields.text(attempt.get("detail"), "detail"),
             "data": fields.json_fields(attempt),
         }
+
+    def _snapshot_landed(self, snapshot_id: str | None) -> None:
+        """Wait until the attempt's snapshot, when pending, is written (so that the
+        attempt links to it); call without the database lock."""
+        if self._pending is not None and snapshot_id is not None and snapshot_id in self._pending:
+            self._pending.wait(snapshot_id)
 
     def _write_attempt(self, params: dict[str, Any]) -> str:
         """Write an attempt node and its links (inside a transaction); returns the

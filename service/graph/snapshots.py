@@ -5,10 +5,23 @@ see :mod:`service.graph.rows`). The store keeps the newest ``retention`` snapsho
 up to ``retention // 20`` more gather between deletions (deleting several costs about
 as much as deleting one). Snapshots that attempts of unfinished orders point to are
 *pinned* (:class:`Pins`) and kept whatever their age.
+
+Writing behind the answer: :meth:`SnapshotStore.save_rows_later` accepts a snapshot
+whose id the caller has already handed out (``POST /api/plan`` answers with it) and
+returns at once; the store's writer thread writes the accepted snapshots, several in
+one transaction when they queue up. Until a snapshot lands, its id is *pending*
+(:class:`PendingWrites`): every read of it (:meth:`SnapshotStore.get`, its grasp
+nodes, ...), the snapshot list, an operator query and an attempt that refers to it
+wait until it is written, so nothing reads as missing what an answer named. A write
+that fails is logged and the snapshot's reads answer :class:`StoreError` naming it.
+At most ``max_pending`` snapshots wait; a further one waits for room (back-pressure).
 """
 
 from __future__ import annotations
 
+import logging
+import queue
+import threading
 from collections import OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
@@ -17,10 +30,12 @@ from typing import Any
 from spatial.transforms import Pose6D
 from service.domain.grasp import GraspRecord
 from service.domain.world import WorldModel
-from service.errors import ConflictError, NotFoundError, ValidationError
+from service.errors import ConflictError, NotFoundError, StoreError, ValidationError
 from service.graph import fields, readonly
 from service.graph.connection import Database
 from service.graph.rows import WorldModelRows, node_key, pose_dict, robot_key, world_model_rows
+
+log = logging.getLogger(__name__)
 
 # Pose, blocker and neighbour columns nested in another query always hold one entry, so
 # that Kuzu can type them; a placeholder is never referred to.
@@ -181,6 +196,75 @@ class Pins:
         return set().union(*self._by_order.values()) if self._by_order else set()
 
 
+# -- snapshots accepted but not written yet ----------------------------------------------
+
+
+#: Seconds a read waits at most for a pending snapshot to land.
+LANDING_TIMEOUT_S = 30.0
+#: Failed writes remembered (their reads answer StoreError), newest kept.
+FAILED_KEPT = 256
+
+
+class PendingWrites:
+    """Ids of snapshots accepted for writing that have not landed yet, and why the
+    latest failed ones did not (thread-safe; shared by the stores of one database)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._ids: set[str] = set()
+        self._failed: OrderedDict[str, str] = OrderedDict()
+
+    def __contains__(self, snapshot_id: object) -> bool:
+        with self._cond:
+            return snapshot_id in self._ids
+
+    def __len__(self) -> int:
+        with self._cond:
+            return len(self._ids)
+
+    def add(self, snapshot_id: str) -> None:
+        with self._cond:
+            self._ids.add(snapshot_id)
+            self._failed.pop(snapshot_id, None)
+
+    def done(self, snapshot_id: str, error: str | None = None) -> None:
+        """The snapshot landed, or its write failed with ``error``."""
+        with self._cond:
+            self._ids.discard(snapshot_id)
+            if error is not None:
+                self._failed[snapshot_id] = error
+                while len(self._failed) > FAILED_KEPT:
+                    self._failed.popitem(last=False)
+            self._cond.notify_all()
+
+    def failure(self, snapshot_id: str) -> str | None:
+        with self._cond:
+            return self._failed.get(snapshot_id)
+
+    def wait(self, snapshot_id: str, timeout: float = LANDING_TIMEOUT_S) -> None:
+        """Return once ``snapshot_id`` is not pending (at once when it never was).
+
+        Raises:
+            StoreError: it is still pending after ``timeout`` s, or its write failed.
+        """
+        with self._cond:
+            if not self._cond.wait_for(lambda: snapshot_id not in self._ids, timeout):
+                raise StoreError(f"world model {snapshot_id!r} is still being written")
+            error = self._failed.get(snapshot_id)
+        if error is not None:
+            raise StoreError(f"world model {snapshot_id!r} could not be stored: {error}")
+
+    def wait_all(self, timeout: float = LANDING_TIMEOUT_S) -> bool:
+        """Wait until nothing is pending; False after ``timeout`` s."""
+        with self._cond:
+            return self._cond.wait_for(lambda: not self._ids, timeout)
+
+    def wait_room(self, limit: int, timeout: float = LANDING_TIMEOUT_S) -> bool:
+        """Wait until fewer than ``limit`` snapshots are pending; False after ``timeout`` s."""
+        with self._cond:
+            return self._cond.wait_for(lambda: len(self._ids) < limit, timeout)
+
+
 class SnapshotStore:
     """World-model snapshots, newest ``retention`` kept (see the module docstring).
 
@@ -191,12 +275,22 @@ class SnapshotStore:
         finished_states: order states whose attempts do not pin snapshots.
     """
 
-    def __init__(self, db: Database, *, retention: int, pins: Pins, finished_states: Iterable[str]) -> None:
+    def __init__(
+        self, db: Database, *, retention: int, pins: Pins, finished_states: Iterable[str],
+        pending: PendingWrites | None = None, max_pending: int = 8, batch_max: int = 16,
+    ) -> None:
         if not isinstance(retention, int) or isinstance(retention, bool) or retention < 1:
             raise ValidationError("retention", "must be an integer >= 1")
         self._db = db
         self.retention = retention
         self._pins = pins
+        self.pending = pending if pending is not None else PendingWrites()
+        self.max_pending = int(max_pending)
+        self.batch_max = int(batch_max)
+        self._queue: queue.SimpleQueue[WorldModelRows | None] = queue.SimpleQueue()
+        self._writer: threading.Thread | None = None
+        self._writer_lock = threading.Lock()
+        self._closing = False
         self._snapshots: OrderedDict[str, int] = OrderedDict()  # id -> seq, oldest first
         with db.session():
             for r in db.fetch("snapshot_index", SnapshotIndexRow):
@@ -230,41 +324,133 @@ class SnapshotStore:
         """Store a snapshot from its checked columns, :func:`~service.graph.rows.world_model_rows`
         of a world model (made where the world model was, e.g. in a planning process);
         their ``seq`` is replaced by the store's. Raises as :meth:`save`."""
-        if not isinstance(rows, WorldModelRows):
-            raise ValidationError("rows", "must be the WorldModelRows of a world model")
-        sid = rows.snapshot["id"]
-        db = self._db
-        with db.session():
-            if sid in self._snapshots:
+        _check_rows(rows)
+        with self._db.session():
+            sid = rows.snapshot["id"]
+            if sid in self._snapshots or sid in self.pending:
                 raise ConflictError(f"snapshot {sid!r} already exists")
-            seq = (next(reversed(self._snapshots.values())) + 1) if self._snapshots else 1
-            snapshot = {**rows.snapshot, "seq": seq}
-            base = {"snapshot_id": sid, "robot_uid": robot_key(sid)}
-            constraints = {**rows.constraints, **_prefixed("n_", rows.neighbour_constraints, _NEIGHBOUR_PLACEHOLDER)}
-            grasps = {**rows.grasps, **_prefixed("p_", rows.poses, _POSE_PLACEHOLDER)}
-            rejected = {**rows.rejected, **_prefixed("b_", rows.blockers, _BLOCKER_PLACEHOLDER)}
-            doomed = self._retention_victims(incoming=1)
-            with db.transaction():
-                if doomed:
-                    self._delete(doomed)
-                db.exec("save_snapshot", snapshot)
-                for name, cols, key in (
-                    ("save_objects", rows.objects, "id"),
-                    ("save_constraints", constraints, "id"),
-                    ("save_grasps", grasps, "id"),
-                    ("save_via_pose_pose", rows.via_pose_pose, "src"),
-                    ("save_via_pose_grasp", rows.via_pose_grasp, "src"),
-                    ("save_neighbour_objects", rows.neighbour_objects, "src"),
-                    ("save_rejected", rejected, "idx"),
-                    ("save_blocked_by_constraints", rows.blocked_by_constraints, "src"),
-                    ("save_actions", rows.actions, "id"),
-                ):
-                    if cols[key]:
-                        db.exec(name, {**base, **cols})
-            for gone in doomed:
-                del self._snapshots[gone]
-            self._snapshots[sid] = seq
-            db.maybe_checkpoint()
+            self._write([rows])
+
+    def save_rows_later(self, rows: WorldModelRows) -> None:
+        """Accept a snapshot (as :meth:`save_rows`) for the writer thread and return
+        without waiting for the write (module docstring): its id is pending until it
+        lands, and reads of it wait. Waits while ``max_pending`` snapshots are pending.
+
+        Raises:
+            ValidationError: ``rows`` are not a world model's columns.
+            ConflictError: a snapshot with this id exists or is pending.
+            StoreError: the store is closed or its writer stopped.
+        """
+        _check_rows(rows)
+        sid = rows.snapshot["id"]
+        if not self.pending.wait_room(self.max_pending):
+            raise StoreError("the graph store's writer does not keep up")
+        self._db.check_open()
+        with self._writer_lock:  # not the database lock: accepting never waits for a write
+            if self._closing:
+                raise StoreError("the graph store is closing")
+            if sid in self._snapshots or sid in self.pending:  # the id index only grows under the lock
+                raise ConflictError(f"snapshot {sid!r} already exists")
+            self.pending.add(sid)
+            if self._writer is None:
+                self._writer = threading.Thread(target=self._write_behind, name="snapshot-writer", daemon=True)
+                self._writer.start()
+            self._queue.put(rows)
+
+    def flush(self, timeout: float = LANDING_TIMEOUT_S) -> bool:
+        """Wait until every accepted snapshot has landed (or failed); False after ``timeout`` s."""
+        return self.pending.wait_all(timeout)
+
+    def close(self, timeout: float = LANDING_TIMEOUT_S) -> None:
+        """Write what is pending and stop the writer thread (before the database closes)."""
+        with self._writer_lock:
+            self._closing = True
+            writer, self._writer = self._writer, None
+        if writer is not None:
+            self._queue.put(None)
+            writer.join(timeout)
+
+    def _write_behind(self) -> None:
+        """The writer thread: write what queued up, up to ``batch_max`` snapshots per
+        transaction; a batch that fails is written one snapshot at a time, so that only
+        the failing snapshot is lost."""
+        stop = False
+        while not stop:
+            first = self._queue.get()
+            if first is None:
+                break
+            batch = [first]
+            while len(batch) < self.batch_max:
+                try:
+                    nxt = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if nxt is None:
+                    stop = True
+                    break
+                batch.append(nxt)
+            for part in ([batch] if len(batch) == 1 else [batch, *([r] for r in batch)]):
+                try:
+                    self._land(part)
+                except Exception as exc:  # noqa: BLE001 - reported to the readers of the snapshot
+                    if len(part) > 1:
+                        continue  # each snapshot on its own next
+                    sid = part[0].snapshot["id"]
+                    log.error("world model %s could not be stored: %s", sid, exc)
+                    self.pending.done(sid, str(exc) or type(exc).__name__)
+                else:
+                    for r in part:
+                        self.pending.done(r.snapshot["id"])
+                    if len(part) > 1:
+                        break
+
+    def _land(self, batch: list[WorldModelRows]) -> None:
+        with self._db.session():
+            self._write(batch)
+
+    def _write(self, batch: list[WorldModelRows]) -> None:
+        """Write snapshots in one transaction, with the retention's deletions (call
+        with the database lock held; ids checked by the caller)."""
+        db = self._db
+        seq = (next(reversed(self._snapshots.values())) + 1) if self._snapshots else 1
+        doomed = self._retention_victims(incoming=len(batch))
+        written: list[tuple[str, int]] = []
+        with db.transaction():
+            if doomed:
+                self._delete(doomed)
+            for rows in batch:
+                self._write_one(rows, seq)
+                written.append((rows.snapshot["id"], seq))
+                seq += 1
+        for gone in doomed:
+            del self._snapshots[gone]
+        for sid, k in written:
+            self._snapshots[sid] = k
+        db.maybe_checkpoint()
+
+    def _write_one(self, rows: WorldModelRows, seq: int) -> None:
+        """The statements of one snapshot (inside a transaction)."""
+        db = self._db
+        sid = rows.snapshot["id"]
+        snapshot = {**rows.snapshot, "seq": seq}
+        base = {"snapshot_id": sid, "robot_uid": robot_key(sid)}
+        constraints = {**rows.constraints, **_prefixed("n_", rows.neighbour_constraints, _NEIGHBOUR_PLACEHOLDER)}
+        grasps = {**rows.grasps, **_prefixed("p_", rows.poses, _POSE_PLACEHOLDER)}
+        rejected = {**rows.rejected, **_prefixed("b_", rows.blockers, _BLOCKER_PLACEHOLDER)}
+        db.exec("save_snapshot", snapshot)
+        for name, cols, key in (
+            ("save_objects", rows.objects, "id"),
+            ("save_constraints", constraints, "id"),
+            ("save_grasps", grasps, "id"),
+            ("save_via_pose_pose", rows.via_pose_pose, "src"),
+            ("save_via_pose_grasp", rows.via_pose_grasp, "src"),
+            ("save_neighbour_objects", rows.neighbour_objects, "src"),
+            ("save_rejected", rejected, "idx"),
+            ("save_blocked_by_constraints", rows.blocked_by_constraints, "src"),
+            ("save_actions", rows.actions, "id"),
+        ):
+            if cols[key]:
+                db.exec(name, {**base, **cols})
 
     def _retention_victims(self, incoming: int = 0) -> list[str]:
         """Snapshots to delete so that, with ``incoming`` new ones, only the newest
@@ -294,11 +480,20 @@ class SnapshotStore:
 
     def _require(self, snapshot_id: str) -> None:
         if snapshot_id not in self._snapshots:
+            failure = self.pending.failure(snapshot_id)
+            if failure is not None:
+                raise StoreError(f"world model {snapshot_id!r} could not be stored: {failure}")
             raise NotFoundError(f"no world model {snapshot_id!r}")
 
+    def _landed(self, snapshot_id: str) -> None:
+        """Wait until ``snapshot_id`` is not pending (call without the database lock)."""
+        if snapshot_id in self.pending:
+            self.pending.wait(snapshot_id)
+
     def has(self, snapshot_id: str) -> bool:
+        """Whether the snapshot is stored or accepted for writing (pending)."""
         with self._db.lock:
-            return snapshot_id in self._snapshots
+            return snapshot_id in self._snapshots or snapshot_id in self.pending
 
     def ids(self) -> list[str]:
         """Ids of the stored snapshots, oldest first."""
@@ -308,6 +503,7 @@ class SnapshotStore:
     def pregrasp_actions(self, snapshot_id: str) -> list[ActionRow]:
         """The pre-grasp actions of a snapshot, each with the object it moves and the
         grasp it enables, sorted by id."""
+        self._landed(snapshot_id)
         db = self._db
         with db.session():
             self._require(snapshot_id)
@@ -316,6 +512,7 @@ class SnapshotStore:
     def grasp_nodes(self, snapshot_id: str) -> list[GraspRecord]:
         """The grasp nodes of a snapshot (Algorithm 1's input), read from the graph,
         sorted by id; each ``path`` holds the intermediate poses, nearest the object first."""
+        self._landed(snapshot_id)
         db = self._db
         with db.session():
             self._require(snapshot_id)
@@ -335,6 +532,7 @@ class SnapshotStore:
         Each item: ``{"id", "idx", "x", "y", "z", "roll", "pitch", "yaw",
         "reachability_index", "capability_index"}``; empty for a grasp without path.
         """
+        self._landed(snapshot_id)
         with self._db.session():
             self._require(snapshot_id)
             found = self._db.fetch("grasp_path", PathRow, {"grasp_uid": node_key(snapshot_id, grasp_id)})
@@ -350,6 +548,7 @@ class SnapshotStore:
         Each item: ``{"object_id", "neighbour_id", "kind", "mpv_x", "mpv_y",
         "magnitude", "grasp_id"}`` (m, bin frame).
         """
+        self._landed(snapshot_id)
         uid = node_key(snapshot_id, object_id)
         db = self._db
         with db.session():
@@ -369,6 +568,7 @@ class SnapshotStore:
         Each item: ``{"object_id", "grasp_type", "reason", "blocking", "constraint_id",
         "detail"}``; ``blocking`` lists the ids in the way, read from BLOCKED_BY.
         """
+        self._landed(snapshot_id)
         with self._db.session():
             self._require(snapshot_id)
             found = self._db.fetch("rejected", RejectedRow, {"snapshot_id": snapshot_id})
@@ -389,6 +589,7 @@ class SnapshotStore:
         are the primary keys (``"<snapshot>/<id>"``, the snapshot id itself, and
         ``"catalog/<type>"`` for catalog entries).
         """
+        self._landed(snapshot_id)
         db = self._db
         with db.session():
             self._require(snapshot_id)
@@ -428,6 +629,7 @@ class SnapshotStore:
         """Stored snapshots, newest first: ``{"id", "created_at", "scene_name", "order",
         "n_objects", "n_grasps", "n_rejected"}``."""
         limit = fields.limit(limit, "limit")
+        self.flush()
         with self._db.session():
             found = self._db.fetch("snapshot_list", SnapshotListRow, {"limit": limit})
         return [
@@ -435,6 +637,11 @@ class SnapshotStore:
              "n_objects": s.n_objects, "n_grasps": s.n_grasps, "n_rejected": s.n_rejected}
             for s in found
         ]
+
+
+def _check_rows(rows: Any) -> None:
+    if not isinstance(rows, WorldModelRows):
+        raise ValidationError("rows", "must be the WorldModelRows of a world model")
 
 
 def _prefixed(prefix: str, cols: dict[str, list[Any]], placeholder: dict[str, Any]) -> dict[str, list[Any]]:

@@ -5,7 +5,8 @@
 
     GraphStore
     ├── .catalog    CatalogStore      catalog entries           (service.graph.catalog)
-    ├── .snapshots  SnapshotStore     world models, retention   (service.graph.snapshots)
+    ├── .snapshots  SnapshotStore     world models, retention,  (service.graph.snapshots)
+    │                                 writing behind the answer
     ├── .orders     OrderStore        orders, events, attempts  (service.graph.orders)
     └── .operator   OperatorQueries   read-only operator Cypher (service.graph.operator)
 
@@ -42,7 +43,7 @@ from service.graph.catalog import CatalogStore
 from service.graph.connection import DATABASE_FILE, Database, database_path
 from service.graph.operator import OperatorQueries
 from service.graph.orders import OrderStore
-from service.graph.snapshots import Pins, SnapshotStore
+from service.graph.snapshots import PendingWrites, Pins, SnapshotStore
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,10 +92,13 @@ class GraphStore:
         )
         try:
             pins = Pins()
+            pending = PendingWrites()
             self.catalog = CatalogStore(self._db)
-            self.snapshots = SnapshotStore(self._db, retention=retention, pins=pins, finished_states=finished)
-            self.orders = OrderStore(self._db, pins=pins, finished_states=finished)
-            self.operator = OperatorQueries(self._db)
+            self.snapshots = SnapshotStore(
+                self._db, retention=retention, pins=pins, finished_states=finished, pending=pending
+            )
+            self.orders = OrderStore(self._db, pins=pins, finished_states=finished, pending=pending)
+            self.operator = OperatorQueries(self._db, pending=pending)
             self._last_health: tuple[float, dict[str, Any]] | None = None
         except BaseException:
             self._db.close()
@@ -112,9 +116,10 @@ class GraphStore:
     # -- lifecycle --------------------------------------------------------------------
 
     def close(self) -> None:
-        """Stop the operator query workers, checkpoint and close the database. Safe to
-        call twice."""
+        """Write the pending snapshots, stop the operator query workers, checkpoint and
+        close the database. Safe to call twice."""
         try:
+            self.snapshots.close()
             self.operator.close()
         finally:
             self._db.close()

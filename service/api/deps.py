@@ -5,7 +5,9 @@ The context is built once by the app's lifespan from the parts that
 directory) and put on ``app.state.context``; before that (and after shutdown) every
 route that needs it answers 503. Routes ask for the part they use through the typed
 aliases below (``store: StoreDep``); a test replaces a part with
-``app.dependency_overrides[get_store] = ...``.
+``app.dependency_overrides[get_store] = ...``. The getters only read attributes, so
+they are coroutines: FastAPI runs them on the event loop instead of handing each to
+its thread pool.
 """
 
 from __future__ import annotations
@@ -91,7 +93,7 @@ class ServiceContext:
         return self.parts.runtime.store
 
 
-def get_context(request: Request) -> ServiceContext:
+async def get_context(request: Request) -> ServiceContext:
     ctx = getattr(request.app.state, "context", None)
     if ctx is None:
         raise HTTPException(status_code=503, detail="the service is starting")
@@ -101,39 +103,39 @@ def get_context(request: Request) -> ServiceContext:
 Ctx = Annotated[ServiceContext, Depends(get_context)]
 
 
-def get_settings(ctx: Ctx) -> Settings:
+async def get_settings(ctx: Ctx) -> Settings:
     return ctx.settings
 
 
-def get_runtime(ctx: Ctx) -> Runtime:
+async def get_runtime(ctx: Ctx) -> Runtime:
     return ctx.runtime
 
 
-def get_store(ctx: Ctx) -> GraphStore:
+async def get_store(ctx: Ctx) -> GraphStore:
     return ctx.store
 
 
-def get_planner(ctx: Ctx) -> Planner:
+async def get_planner(ctx: Ctx) -> Planner:
     return ctx.runtime.planner
 
 
-def get_orders(ctx: Ctx) -> OrderService:
+async def get_orders(ctx: Ctx) -> OrderService:
     return ctx.orders
 
 
-def get_cell(ctx: Ctx) -> Cell:
+async def get_cell(ctx: Ctx) -> Cell:
     return ctx.cell
 
 
-def get_metrics(ctx: Ctx) -> ServiceMetrics:
+async def get_metrics(ctx: Ctx) -> ServiceMetrics:
     return ctx.metrics
 
 
-def get_map_jobs(ctx: Ctx) -> MapJobs:
+async def get_map_jobs(ctx: Ctx) -> MapJobs:
     return ctx.parts.map_jobs
 
 
-def get_plans(ctx: Ctx) -> PlanPool | None:
+async def get_plans(ctx: Ctx) -> PlanPool | None:
     return ctx.plans if ctx.plans is not None and ctx.plans.ready else None
 
 

@@ -212,6 +212,9 @@ class MethodsMiddleware:
             await self.app(scope, receive, send)
             return
         method = scope.get("method", "")
+        if method != "OPTIONS" and any(route.matches(scope)[0] == Match.FULL for route in self.router.routes):
+            await self.app(scope, receive, send)  # a route takes it: the method is allowed
+            return
         allowed = self._allowed(scope)
         if allowed and (method == "OPTIONS" or method not in allowed):
             allow = ", ".join(sorted(allowed | {"OPTIONS"}))

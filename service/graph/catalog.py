@@ -23,10 +23,16 @@ class _TypeRow:
 
 
 class CatalogStore:
-    """Catalog entries, by type (see :class:`~service.domain.catalog.CatalogEntry`)."""
+    """Catalog entries, by type (see :class:`~service.domain.catalog.CatalogEntry`).
+
+    :meth:`all` answers from the entries it read last until this store writes the
+    catalog again (every plan asks for it): the database file is open in this one
+    store (an OS lock keeps other writers out), so nothing else changes it.
+    """
 
     def __init__(self, db: Database) -> None:
         self._db = db
+        self._all: dict[str, CatalogEntry] | None = None  # guarded by the database lock
 
     def seed(self, entries: Iterable[CatalogEntry]) -> int:
         """Store ``entries`` if the catalog is empty; return how many were stored."""
@@ -37,13 +43,16 @@ class CatalogStore:
         with self._db.session():
             if self._db.fetch("catalog_count", CountRow)[0].n > 0 or not rows:
                 return 0
+            self._all = None
             self._db.exec("catalog_create", {"rows": rows})
             return len(rows)
 
     def all(self) -> dict[str, CatalogEntry]:
-        """Every catalog entry, by type."""
+        """Every catalog entry, by type (a new dict; the entries are frozen)."""
         with self._db.session():
-            return {e.type: e for e in self._db.fetch("catalog_all", CatalogEntry)}
+            if self._all is None:
+                self._all = {e.type: e for e in self._db.fetch("catalog_all", CatalogEntry)}
+            return dict(self._all)
 
     def count(self) -> int:
         with self._db.session():
@@ -63,6 +72,7 @@ class CatalogStore:
         with self._db.session():
             if self._db.fetch("catalog_get", CatalogEntry, {"type": entry.type}):
                 raise ConflictError(f"catalog type {entry.type!r} already exists")
+            self._all = None
             self._db.exec("catalog_create", {"rows": [_params(entry)]})
         return entry
 
@@ -72,6 +82,7 @@ class CatalogStore:
         if entry.type != type_:
             raise ValidationError("type", f"the entry's type {entry.type!r} does not match {type_!r}")
         with self._db.session():
+            self._all = None
             if not self._db.fetch("catalog_update", _TypeRow, _params(entry)):
                 raise NotFoundError(f"no catalog entry of type {type_!r}")
         return entry
@@ -81,6 +92,7 @@ class CatalogStore:
         with self._db.session():
             if not self._db.fetch("catalog_get", CatalogEntry, {"type": str(type_)}):
                 raise NotFoundError(f"no catalog entry of type {type_!r}")
+            self._all = None
             self._db.exec("catalog_delete", {"type": str(type_)})
 
 

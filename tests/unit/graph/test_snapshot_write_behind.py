@@ -1,6 +1,7 @@
 """Snapshots written behind the answer (``SnapshotStore.save_rows_later``): what lands
 is what a synchronous save stores, reads of a pending snapshot wait for it, a failed
-write is reported to its readers, and closing writes what is pending."""
+write is reported to its readers, and closing writes what is pending; the catalog the
+store answers from memory follows its writes."""
 
 from __future__ import annotations
 
@@ -179,3 +180,19 @@ def test_an_attempt_naming_a_pending_snapshot_links_to_it(store: GraphStore) -> 
         result = db.conn.execute("MATCH (a:Attempt {id: $id})-[:ATTEMPT_ON_SNAPSHOT]->(s:Snapshot) RETURN s.id",
                                  {"id": "att-1"})
         assert result.get_all() == [["wm-att"]]
+
+
+def test_the_catalog_read_once_follows_every_write_of_it(store: GraphStore, catalog) -> None:
+    first = store.catalog.all()
+    first.pop("apple")  # a caller's copy: the store's answer does not change
+    assert store.catalog.all() == dict(catalog)
+    durian = catalog["apple"].model_copy(update={"type": "durian", "mass": 1.5})
+    store.catalog.create(durian)
+    assert store.catalog.all()["durian"] == durian
+    store.catalog.update("durian", durian.model_copy(update={"mass": 2.0}))
+    assert store.catalog.all()["durian"].mass == 2.0
+    with pytest.raises(ConflictError):
+        store.catalog.create(durian)
+    assert store.catalog.all()["durian"].mass == 2.0
+    store.catalog.delete("durian")
+    assert store.catalog.all() == dict(catalog)

@@ -255,9 +255,11 @@ class PendingWrites:
             raise StoreError(f"world model {snapshot_id!r} could not be stored: {error}")
 
     def wait_all(self, timeout: float = LANDING_TIMEOUT_S) -> bool:
-        """Wait until nothing is pending; False after ``timeout`` s."""
+        """Wait until every snapshot pending now has landed or failed (ones accepted
+        meanwhile are not waited for); False after ``timeout`` s."""
         with self._cond:
-            return self._cond.wait_for(lambda: not self._ids, timeout)
+            now = set(self._ids)
+            return self._cond.wait_for(lambda: not (now & self._ids), timeout)
 
     def wait_room(self, limit: int, timeout: float = LANDING_TIMEOUT_S) -> bool:
         """Wait until fewer than ``limit`` snapshots are pending; False after ``timeout`` s."""
@@ -358,7 +360,8 @@ class SnapshotStore:
             self._queue.put(rows)
 
     def flush(self, timeout: float = LANDING_TIMEOUT_S) -> bool:
-        """Wait until every accepted snapshot has landed (or failed); False after ``timeout`` s."""
+        """Wait until every snapshot accepted so far has landed (or failed); False after
+        ``timeout`` s."""
         return self.pending.wait_all(timeout)
 
     def close(self, timeout: float = LANDING_TIMEOUT_S) -> None:

@@ -196,3 +196,23 @@ def test_the_catalog_read_once_follows_every_write_of_it(store: GraphStore, cata
     assert store.catalog.all()["durian"].mass == 2.0
     store.catalog.delete("durian")
     assert store.catalog.all() == dict(catalog)
+
+
+def test_waiting_for_the_pending_snapshots_waits_for_those_accepted_before() -> None:
+    from service.graph.snapshots import PendingWrites
+
+    pending = PendingWrites()
+    pending.add("a")
+    finished: list[bool] = []
+    waiter = threading.Thread(target=lambda: finished.append(pending.wait_all(30.0)))
+    waiter.start()
+    pending.add("b")  # accepted after the wait began
+    waiter.join(0.2)
+    assert waiter.is_alive()
+    pending.done("a")
+    waiter.join(30.0)
+    assert finished == [True] and "b" in pending
+    pending.done("b", "disk full")
+    with pytest.raises(StoreError, match="'b' could not be stored: disk full"):
+        pending.wait("b")
+    pending.wait("never-pending")  # returns at once

@@ -52,7 +52,7 @@ class Obstacles:
         # each object's clearance to the nearest bin wall (m)
         self.wall_gaps = np.array(
             [min(float(((o.footprint - w.point) @ w.inward).min()) for w in scene.walls) for o in objs]
-        ).reshape(-1)
+        )
 
     @property
     def centres(self) -> np.ndarray:
@@ -173,7 +173,7 @@ def pinned_under_fingertips(
         return ()
     out: list[str] = []
     walls = obstacles.scene.walls
-    for tip in np.asarray(fingertips, float):
+    for tip in fingertips:
         d = np.linalg.norm(obstacles.centres[near_wall] - tip, axis=1)
         for i in near_wall[d < obstacles.radii[near_wall] + r]:
             body = obstacles.scene.objects[i]

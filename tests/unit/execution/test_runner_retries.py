@@ -203,6 +203,9 @@ def test_a_grasp_failed_at_its_place_gives_way_to_the_next_ranked():
     # within the retry radius the object is the one that failed; beyond it another
     assert choose([a, b], [failed(a, at=(0.02, 0.01))]) is b
     assert choose([a, b], [failed(a, at=(RETRY_RADIUS + 0.001, 0.0))]) is a
+    for dy in (RETRY_RADIUS + 0.001, -RETRY_RADIUS - 0.001):  # the radius is a circle: across y too
+        assert choose([a, b], [failed(a, at=(0.0, dy))]) is a
+    assert choose([a, b], [failed(a, at=(0.015, -0.015))]) is b
     # a failure of another grasp type at the place says nothing about this one
     assert choose([a, b], [failed(entry("wall", at=(0.0, 0.0)))]) is a
     # an attempt without a recorded place is not remembered
@@ -255,3 +258,12 @@ def test_a_fixed_stiffness_keys_the_attempts_by_that_level():
     assert choose([a], [failed(a, "finger_blocked", level="high")], fixed)["retry"] == "mirrored"
     # planned: the plan's level keys them, and those attempts at high were other grasps
     assert choose([a], tried) is a
+
+
+def test_with_a_fixed_stiffness_a_blocked_finger_moves_on_to_the_next_grasp():
+    # the mirrored hand was blocked on "a": the next ranked grasp, not "a" again stiffer
+    a, b = entry(object_id="a", level="low"), entry(object_id="b", at=(0.1, 0.0))
+    blocked = failed(a, "finger_blocked", level="high", yaw=hand_yaw(a) - math.pi)
+    assert choose([a, b], [blocked], RunnerConfig(stiffness="high")) is b
+    # planned: the same grasp one level stiffer
+    assert choose([a, b], [replace(blocked, stiffness="low")])["retry"] == "stiffer"

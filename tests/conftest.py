@@ -27,19 +27,33 @@ def planner():
     return Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=None)
 
 
+#: Session-scoped fixtures that are processes shared by several test modules, and the
+#: xdist group of the tests that use them (so that each starts once).
+SHARED_PROCESSES = {"server": "server", "orders_server": "orders", "web_server": "browser", "browser": "browser"}
+
+
 def pytest_collection_modifyitems(config, items) -> None:
     """Tests that start a server process or a browser are slow too, so that
     ``-m "not slow"`` is the quick loop.
 
     Under ``--dist loadgroup`` (pyproject's addopts) the tests of a module that has a
     module-scoped fixture (a server, a browser, a Ray instance, a filled store) form one
-    group and run on one worker, so the fixture is built once; every other test goes
-    to whichever worker is free."""
+    group and run on one worker, so the fixture is built once; the tests that use a
+    shared process (:data:`SHARED_PROCESSES`, a module fixture built on one included)
+    form one group per process. Every other test goes to whichever worker is free."""
     for item in items:
         if item.get_closest_marker("integration") or item.get_closest_marker("browser"):
             item.add_marker(pytest.mark.slow)
-        if _uses_a_module_fixture(item):
+        shared = [SHARED_PROCESSES[name] for name in _fixture_names(item) if name in SHARED_PROCESSES]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(shared[0]))
+        elif _uses_a_module_fixture(item):
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def _fixture_names(item: pytest.Item) -> list[str]:
+    info = getattr(item, "_fixtureinfo", None)
+    return list(info.names_closure) if info is not None else []
 
 
 def _uses_a_module_fixture(item: pytest.Item) -> bool:

@@ -10,7 +10,7 @@ import pytest
 from tests.doubles.server import ServerProcess
 from tests.doubles.web import CHROMIUM, LAUNCH_ARGS, TOKEN, TOKEN_KEY, WIDE, playwright_or_skip
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser() -> Iterator[object]:
     sync_playwright = playwright_or_skip()
     pw = sync_playwright().start()
@@ -24,10 +24,12 @@ def browser() -> Iterator[object]:
         pw.stop()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def web_server(browser, tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     """The service with a bearer token configured (mutations need it), fresh data
-    directory. Depends on ``browser`` so that nothing starts when the browser is missing."""
+    directory, shared by the browser tests (one xdist worker runs them all, see
+    tests/conftest.py). Depends on ``browser`` so that nothing starts when the browser
+    is missing."""
     srv = ServerProcess(tmp_path_factory.mktemp("web") / "data", token=TOKEN).start()
     try:
         yield srv

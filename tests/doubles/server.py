@@ -24,13 +24,20 @@ from service.bench.load import free_port, wait_healthy
 
 START_TIMEOUT_S = 90.0
 
+#: Settings of every test server unless ``env`` names them: one planning process and
+#: one query worker (the service's default is two of each), so that a server starts
+#: in about two thirds of the CPU time; both pools still run their requests.
+TEST_DEFAULTS = {"GRASPSTRAT_PLAN_WORKERS": "1", "GRASPSTRAT_QUERY_WORKERS": "1"}
+
 
 class ServerProcess:
     """One service process; ``token`` is passed through ``GRASPSTRAT_TOKEN``.
 
     Operator queries of a test server read the data as it is now
     (``GRASPSTRAT_QUERY_MAX_STALENESS_S=0``), so a test that writes and then queries
-    sees its write; pass ``env`` to test the staleness bound itself."""
+    sees its write, and it has one planning process and one query worker
+    (:data:`TEST_DEFAULTS`); pass ``env`` to test the staleness bound or the pools
+    themselves."""
 
     def __init__(
         self, data_dir: Path, *, token: str | None = None, env: dict[str, str] | None = None, log_level: str = "warning"
@@ -53,6 +60,7 @@ class ServerProcess:
         if self.token:
             env["GRASPSTRAT_TOKEN"] = self.token
         env["GRASPSTRAT_QUERY_MAX_STALENESS_S"] = "0"
+        env.update(TEST_DEFAULTS)
         env.update(self.env)
         self.port = free_port()
         log = open(self.log_path, "ab")

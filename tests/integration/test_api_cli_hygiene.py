@@ -4,12 +4,14 @@ closed early ends quietly."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+import time
 
 import pytest
 
-from tests.doubles.server import ServerProcess
+from tests.doubles.server import ServerProcess, wait_order
 
 pytestmark = pytest.mark.integration
 
@@ -35,22 +37,22 @@ def test_json_into_a_closed_pipe_ends_quietly(tmp_path) -> None:
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
 
 
-def test_access_and_order_lines_in_the_common_log_format(tmp_path) -> None:
-    import re
-
-    from tests.doubles.server import wait_order
-
-    srv = ServerProcess(tmp_path / "data", log_level="info").start()
-    try:
-        with srv.client() as c:
-            c.get("/api/health", params={"x": "1"})
-            oid = c.post("/api/orders", json={"items": [{"type": "lemon", "quantity": 1}]}).json()["id"]
-            wait_order(c, oid)
-    finally:
-        srv.stop()
-    log = srv.log_path.read_text()
+def test_access_and_order_lines_in_the_common_log_format(orders_server: ServerProcess) -> None:
+    posted = re.compile(r'"POST /api/orders HTTP/1\.1" 201 \d+')
+    with orders_server.client() as c:
+        c.get("/api/health", params={"x": "1"})
+        before = len(posted.findall(orders_server.log_path.read_text()))
+        oid = c.post("/api/orders", json={"items": [{"type": "lemon", "quantity": 1}]}).json()["id"]
+        wait_order(c, oid)
+    # The server is running: its line of the order's end may follow the state a moment later.
+    deadline = time.monotonic() + 10.0
+    while True:
+        log = orders_server.log_path.read_text()
+        if re.search(r'"ORDER ' + oid + r'" (completed|failed) ', log) or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
     clf = r'\d+\.\d+\.\d+\.\d+ - - \[\d{2}/[A-Z][a-z]{2}/\d{4}:\d{2}:\d{2}:\d{2} \+0000\] '
     assert re.search(clf + r'"GET /api/health\?x=1 HTTP/1\.1" 200 \d+', log), log
-    assert re.search(clf + r'"POST /api/orders HTTP/1\.1" 201 \d+', log), log
+    assert len(re.findall(clf + posted.pattern, log)) > before, log  # this test's order, in the server's log shared with other tests
     assert re.search(r'- - - \[[^\]]+\] "ORDER ' + oid + r'" queued items=1', log), log
     assert re.search(r'- - - \[[^\]]+\] "ORDER ' + oid + r'" (completed|failed) ', log), log

@@ -16,19 +16,19 @@ from tests.doubles.server import ServerProcess
 pytestmark = pytest.mark.integration
 
 
-def test_a_foreign_host_is_refused(server: ServerProcess) -> None:
+def test_a_foreign_host_is_refused(orders_server: ServerProcess) -> None:
     # What a DNS-rebinding page sends: the attacker's name with the service's address.
-    r = httpx.get(f"{server.base_url}/api/health", headers={"host": "evil.example:8000"})
+    r = httpx.get(f"{orders_server.base_url}/api/health", headers={"host": "evil.example:8000"})
     assert r.status_code == 400
     assert r.json()["field"] == "host"
-    r = httpx.post(f"{server.base_url}/api/query", json={"cypher": "RETURN 1"}, headers={"host": "evil.example"})
+    r = httpx.post(f"{orders_server.base_url}/api/query", json={"cypher": "RETURN 1"}, headers={"host": "evil.example"})
     assert r.status_code == 400
-    for host in ("127.0.0.1", f"127.0.0.1:{server.port}", f"localhost:{server.port}"):
-        assert httpx.get(f"{server.base_url}/api/health", headers={"host": host}).status_code == 200
+    for host in ("127.0.0.1", f"127.0.0.1:{orders_server.port}", f"localhost:{orders_server.port}"):
+        assert httpx.get(f"{orders_server.base_url}/api/health", headers={"host": host}).status_code == 200
 
 
-def test_a_bodyless_post_must_still_be_json(server: ServerProcess) -> None:
-    with server.client() as c:
+def test_a_bodyless_post_must_still_be_json(orders_server: ServerProcess) -> None:
+    with orders_server.client() as c:
         oid = c.post("/api/orders", json={"items": [{"type": "lemon", "quantity": 1}]}).json()["id"]
         for headers in ({}, {"content-type": "text/plain"}, {"content-type": "application/x-www-form-urlencoded"}):
             r = c.post(f"/api/orders/{oid}/cancel", headers=headers)
@@ -38,8 +38,8 @@ def test_a_bodyless_post_must_still_be_json(server: ServerProcess) -> None:
 
 
 @pytest.mark.parametrize("value", ["9223372036854775808", "-1", str(2**53 + 1)])
-def test_last_event_id_is_bounded(server: ServerProcess, value: str) -> None:
-    with server.client() as c:
+def test_last_event_id_is_bounded(orders_server: ServerProcess, value: str) -> None:
+    with orders_server.client() as c:
         oid = c.post("/api/orders", json={"items": [{"type": "lemon", "quantity": 1}]}).json()["id"]
         r = c.get(f"/api/orders/{oid}/events", headers={"last-event-id": value})
         assert r.status_code == 422, r.text
@@ -65,8 +65,8 @@ def test_the_app_factory_refuses_a_public_address_without_a_token(tmp_path) -> N
      ("/api/catalog", {"GET", "POST", "OPTIONS"}),
      ("/api/orders/ord-x/cancel", {"POST", "OPTIONS"})],
 )
-def test_options_and_405_name_every_method_of_the_path(server: ServerProcess, path: str, methods: set) -> None:
-    with server.client() as c:
+def test_options_and_405_name_every_method_of_the_path(orders_server: ServerProcess, path: str, methods: set) -> None:
+    with orders_server.client() as c:
         r = c.options(path)
         assert r.status_code == 204
         assert {m.strip() for m in r.headers["allow"].split(",")} == methods
@@ -76,12 +76,12 @@ def test_options_and_405_name_every_method_of_the_path(server: ServerProcess, pa
         assert r.headers["content-type"] == "application/problem+json"
 
 
-def test_errors_are_problem_documents_with_full_field_paths(server: ServerProcess) -> None:
+def test_errors_are_problem_documents_with_full_field_paths(orders_server: ServerProcess) -> None:
     from tests.doubles.scenes import load_scenario
 
     scene = load_scenario("exp3-seed0")
     scene["bin"] = {**scene["bin"], "inner_size": [-0.54, 0.37, 0.18]}
-    with server.client() as c:
+    with orders_server.client() as c:
         r = c.post("/api/plan", json={"scene": scene})
         assert r.status_code == 422
         assert r.headers["content-type"] == "application/problem+json"

@@ -17,17 +17,17 @@ TWO_ITEMS = {"items": [{"type": "cucumber", "quantity": 1}, {"type": "mango", "q
 
 
 @pytest.fixture(scope="module")
-def delivered(server: ServerProcess) -> dict:
+def delivered(orders_server: ServerProcess) -> dict:
     """An order for two items of exp3-seed0, run to its end, with the events a client
     streamed live from the moment it was submitted."""
-    with server.client() as c:
+    with orders_server.client() as c:
         r = c.post("/api/orders", json=TWO_ITEMS)
         assert r.status_code == 201, r.text
         order = r.json()
         live: list[dict] = []
 
         def follow() -> None:
-            with server.client(timeout=120.0) as sc, sc.stream("GET", f"/api/orders/{order['id']}/events") as resp:
+            with orders_server.client(timeout=120.0) as sc, sc.stream("GET", f"/api/orders/{order['id']}/events") as resp:
                 assert resp.status_code == 200
                 assert resp.headers["content-type"].startswith("text/event-stream")
                 live.extend(read_sse(resp))
@@ -77,9 +77,9 @@ def test_live_event_stream(delivered: dict) -> None:
     assert [a["id"] for a in attempts] == [a["id"] for a in final["attempts"]]
 
 
-def test_late_client_gets_replay_and_resumes(server: ServerProcess, delivered: dict) -> None:
+def test_late_client_gets_replay_and_resumes(orders_server: ServerProcess, delivered: dict) -> None:
     oid = delivered["submitted"]["id"]
-    with server.client() as c:
+    with orders_server.client() as c:
         with c.stream("GET", f"/api/orders/{oid}/events") as r:
             replay = list(read_sse(r))
         assert [e["id"] for e in replay[:-1]] == [e["id"] for e in delivered["live"][:-1]]
@@ -94,9 +94,9 @@ def test_late_client_gets_replay_and_resumes(server: ServerProcess, delivered: d
         assert c.get("/api/orders/ord-doesnotexist/events").status_code == 404
 
 
-def test_list_get_and_filter(server: ServerProcess, delivered: dict) -> None:
+def test_list_get_and_filter(orders_server: ServerProcess, delivered: dict) -> None:
     oid = delivered["submitted"]["id"]
-    with server.client() as c:
+    with orders_server.client() as c:
         listed = c.get("/api/orders").json()
         assert listed["count"] == len(listed["data"]) >= 1
         assert oid in {o["id"] for o in listed["data"]}
@@ -112,8 +112,8 @@ def test_list_get_and_filter(server: ServerProcess, delivered: dict) -> None:
         assert bad.status_code == 422 and bad.json()["field"] == "order_id", bad.text
 
 
-def test_cancel(server: ServerProcess, delivered: dict) -> None:
-    with server.client() as c:
+def test_cancel(orders_server: ServerProcess, delivered: dict) -> None:
+    with orders_server.client() as c:
         assert c.post(f"/api/orders/{delivered['submitted']['id']}/cancel", json={}).status_code == 409
         assert c.post("/api/orders/ord-doesnotexist/cancel", json={}).status_code == 404
         a = c.post("/api/orders", json={"items": [{"type": "apple", "quantity": 2}, {"type": "lemon", "quantity": 2}]}).json()
@@ -139,8 +139,8 @@ def test_cancel(server: ServerProcess, delivered: dict) -> None:
         assert all(it["state"] == "pending" for it in c.get(f"/api/orders/{b['id']}").json()["items"])
 
 
-def test_order_metrics(server: ServerProcess, delivered: dict) -> None:
-    with server.client() as c:
+def test_order_metrics(orders_server: ServerProcess, delivered: dict) -> None:
+    with orders_server.client() as c:
         text = c.get("/metrics").text
     values = {}
     for line in text.splitlines():

@@ -399,6 +399,7 @@ def test_maps_without_a_cache_folder_build_in_memory_only(tmp_path, monkeypatch)
     assert maps.load(**req) is m and list(tmp_path.rglob("*.npz")) == []
 
 
+@pytest.mark.slow
 def test_resolver_picks_the_shipped_map_inside_its_region_and_builds_outside(tmp_path, cmap):
     from service.capability import CapabilityResolver
 

@@ -117,6 +117,7 @@ def test_a_hand_timeout_is_survived(planner, catalog):
     assert o["attempts"][0]["detail"].startswith("HandTimeout: ")
 
 
+@pytest.mark.slow
 def test_every_attempt_is_in_the_graph_tied_to_its_grasp_and_snapshot(tmp_path):
     summary = run_demo(load_scenario("exp1-edge"), data_dir=str(tmp_path), log=lambda s: None)
     from service.graph import GraphStore

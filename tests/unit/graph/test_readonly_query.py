@@ -260,6 +260,7 @@ def test_row_limit(store):
     assert exc.value.field == "row_limit"
 
 
+@pytest.mark.slow
 def test_time_limit_cuts_a_long_query(store):
     with pytest.raises(QueryRefused, match="time limit of 0.3 s"):
         store.operator.run(LONG_QUERY, timeout_s=0.3)
@@ -318,6 +319,7 @@ def test_bad_params_are_refused(store, params, field):
     assert exc.value.field == field
 
 
+@pytest.mark.slow
 def test_kuzu_errors_come_back_as_refusals(store):
     with pytest.raises(QueryRefused, match="Parser exception"):
         store.operator.run("MATCH (o:Object RETURN o")

@@ -494,6 +494,7 @@ def test_a_failure_inside_the_transaction_stores_nothing(store, monkeypatch):
     assert [g.to_dict() for g in store.snapshots.grasp_nodes("wm-1")] == expected_grasp_nodes(hand_world_model("wm-1"))
 
 
+@pytest.mark.slow
 def test_concurrent_use_from_several_threads(store):
     errors: list[BaseException] = []
 

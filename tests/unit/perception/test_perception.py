@@ -302,6 +302,7 @@ def test_perceive_command_bad_input(tmp_path, capsys):
     assert "scene" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bench_perception_prints_figures(capsys):
     assert main(["bench", "perception", "--json", "--scenes", "1", "--suite", "exp3"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -23,7 +23,6 @@ from typing import Any, Mapping
 
 import cv2
 import numpy as np
-from scipy.signal import fftconvolve
 
 from service.domain.catalog import CatalogEntry, load_default_catalog
 from spatial.footprint import shape_footprint
@@ -137,6 +136,10 @@ def _kernel(entry: CatalogEntry, yaw: float, res: float, grow: float) -> np.ndar
 
 
 def _place(rng, chosen, cat, lx, ly, gap, res, contact, n_yaws=4) -> list[tuple[str, float, float, float]] | None:
+    # scipy.signal (0.6 s of CPU to import, scipy.stats with it) loads only when a bin is
+    # generated, not in every process that imports the CLI (a server and its planning processes)
+    from scipy.signal import fftconvolve
+
     nx, ny = int(round(lx / res)), int(round(ly / res))
     order = sorted(chosen, key=lambda t: -footprint_area(cat[t]))
     pad = int(math.ceil(0.5 * max(math.hypot(cat[t].length, cat[t].width) for t in order) / res)) + 8

@@ -36,8 +36,6 @@ from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
-from matplotlib import colormaps
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from service.capability import CapabilityMaps, CapabilityResolver
@@ -415,9 +413,14 @@ def write_results(results: list[dict], out_dir: Path) -> dict[str, str]:
 def bar_chart(results: list[dict], path: Path) -> str:
     """PNG: the success rate of each configuration, its attempts per delivered item,
     and its failed attempts by observed reason (stacked)."""
+    # matplotlib (0.5 s of CPU to import) loads only when a chart is drawn, not with
+    # every process that imports the CLI (a server and its planning processes)
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure  # Agg canvas, no pyplot state
+
     labels = [r["config"] for r in results]
     reasons = sorted({k for r in results for k in r.get("failures_by_reason", {})})
-    fig = Figure(figsize=(17, 4.8))  # Agg canvas, no pyplot state
+    fig = Figure(figsize=(17, 4.8))
     a1, a2, a3 = fig.subplots(1, 3)
     a1.barh(labels, [100 * r["success_rate"] for r in results], color="#3a7bd5")
     a1.set_xlabel("items delivered / ordered (%)")

@@ -1,4 +1,5 @@
-"""Evaluation campaigns on Ray: one private local Ray instance (2 CPUs) for the module."""
+"""Evaluation campaigns on Ray: one private local Ray instance (2 CPUs) for the module.
+Ray is imported by that fixture, not at collection (skipped where it is missing)."""
 
 from __future__ import annotations
 
@@ -8,25 +9,25 @@ import os
 
 import pytest
 
-ray = pytest.importorskip("ray")
-
-from service.cli import main  # noqa: E402
-from service.execution.engines import RayEngine  # noqa: E402
+from service.cli import main
+from service.execution.engines import RayEngine
 
 # Ray starts slowly on a loaded machine: the timeout covers the module fixture too.
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 @pytest.fixture(scope="module")
-def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=128 * 1024**2, logging_level=logging.WARNING)
+def ray():
+    """The ``ray`` module with a private local instance running."""
+    module = pytest.importorskip("ray")
+    module.init(num_cpus=2, include_dashboard=False, object_store_memory=128 * 1024**2, logging_level=logging.WARNING)
     try:
-        yield ray
+        yield module
     finally:
-        ray.shutdown()
+        module.shutdown()
 
 
-def test_ray_and_one_local_worker_give_byte_identical_episode_rows(local_ray, tmp_path, capsys):
+def test_ray_and_one_local_worker_give_byte_identical_episode_rows(ray, tmp_path, capsys):
     # Three small bins on two CPUs: tasks finish out of order, rows come back in seed order.
     args = ["evaluate", "--scenes", "3", "--seed", "20", "--objects", "6", "--order-size", "2", "--json"]
     assert main([*args, "--engine", "local", "--workers", "1", "--out", str(tmp_path / "local")]) == 0
@@ -39,7 +40,7 @@ def test_ray_and_one_local_worker_give_byte_identical_episode_rows(local_ray, tm
     assert ray.is_initialized(), "a Ray instance the command did not start stays up"
 
 
-def test_a_task_whose_worker_dies_is_run_again(local_ray, tmp_path):
+def test_a_task_whose_worker_dies_is_run_again(ray, tmp_path):
     marker = tmp_path / "died"
 
     def dies_the_first_time(x: int) -> int:
@@ -59,7 +60,7 @@ def test_a_task_whose_worker_dies_is_run_again(local_ray, tmp_path):
         dict(no_retry.imap_unordered(dies_the_first_time, range(6)))
 
 
-def test_the_engines_benchmark_reports_both_engines_at_each_cpu_count(local_ray, capsys):
+def test_the_engines_benchmark_reports_both_engines_at_each_cpu_count(ray, capsys):
     assert main(["bench", "evaluate-engines", "--episodes", "1", "--rounds", "1", "--cpus", "1,2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["identical"] is True and out["episodes"] == 1 and set(out["cpus"]) == {"1", "2"}

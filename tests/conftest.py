@@ -29,7 +29,7 @@ def planner():
 
 #: Session-scoped fixtures that are processes shared by several test modules, and the
 #: xdist group of the tests that use them (so that each starts once).
-SHARED_PROCESSES = {"server": "server", "orders_server": "orders", "web_server": "browser", "browser": "browser"}
+SHARED_PROCESSES = {"server": "server", "orders_server": "orders", "web_server": "browser"}
 
 
 def pytest_collection_modifyitems(config, items) -> None:

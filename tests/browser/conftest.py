@@ -11,8 +11,17 @@ from tests.doubles.server import ServerProcess
 from tests.doubles.web import CHROMIUM, LAUNCH_ARGS, TOKEN, TOKEN_KEY, WIDE, playwright_or_skip
 
 @pytest.fixture(scope="session")
-def browser() -> Iterator[object]:
-    sync_playwright = playwright_or_skip()
+def sync_playwright() -> Callable[[], object]:
+    """Playwright's ``sync_playwright``; the browser tests are skipped without it or
+    without Chromium."""
+    return playwright_or_skip()
+
+
+@pytest.fixture(scope="module")
+def browser(sync_playwright) -> Iterator[object]:
+    """Headless Chromium, one per test module: Playwright's sync API runs an event loop
+    in the thread while it is started, which ``asyncio.run`` in the worker's later tests
+    must not find."""
     pw = sync_playwright().start()
     try:
         b = pw.chromium.launch(executable_path=str(CHROMIUM), args=LAUNCH_ARGS, headless=True)
@@ -25,11 +34,11 @@ def browser() -> Iterator[object]:
 
 
 @pytest.fixture(scope="session")
-def web_server(browser, tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+def web_server(sync_playwright, tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     """The service with a bearer token configured (mutations need it), fresh data
     directory, shared by the browser tests (one xdist worker runs them all, see
-    tests/conftest.py). Depends on ``browser`` so that nothing starts when the browser
-    is missing."""
+    tests/conftest.py). Depends on ``sync_playwright`` so that nothing starts when the
+    browser is missing."""
     srv = ServerProcess(tmp_path_factory.mktemp("web") / "data", token=TOKEN).start()
     try:
         yield srv

@@ -2,9 +2,9 @@
 
 :class:`ServerProcess` starts the service on a free loopback port with its own data
 directory, waits until ``/api/health`` answers, and can be stopped (SIGTERM), killed
-(SIGKILL) and started again on the same directory. The ``server`` and ``own_server``
-fixtures (tests/integration/conftest.py) and ``web_server`` (tests/browser/conftest.py)
-are built on it.
+(SIGKILL) and started again on the same directory. The ``server``, ``orders_server``
+and ``own_server`` fixtures (tests/integration/conftest.py) and ``web_server``
+(tests/browser/conftest.py) are built on it.
 """
 
 from __future__ import annotations

@@ -117,6 +117,7 @@ def test_shipped_map_matches_a_fresh_evaluation(cmap, kin):
     assert reach.any() and (~reach).any()
 
 
+@pytest.mark.slow
 def test_build_command_reproduces_the_shipped_cells(cmap, tmp_path):
     out = tmp_path / "coarse.npz"
     assert main(["capability-map", "build", "--resolution", "0.1", "--out", str(out), "--no-progress", "--json"]) == 0

@@ -117,6 +117,7 @@ def test_shipped_map_matches_a_fresh_evaluation(cmap, kin):
     assert reach.any() and (~reach).any()
 
 
+@pytest.mark.slow
 def test_build_command_reproduces_the_shipped_cells(cmap, tmp_path):
     out = tmp_path / "coarse.npz"
     assert main(["capability-map", "build", "--resolution", "0.1", "--out", str(out), "--no-progress", "--json"]) == 0
@@ -399,6 +400,7 @@ def test_maps_without_a_cache_folder_build_in_memory_only(tmp_path, monkeypatch)
     assert maps.load(**req) is m and list(tmp_path.rglob("*.npz")) == []
 
 
+@pytest.mark.slow
 def test_resolver_picks_the_shipped_map_inside_its_region_and_builds_outside(tmp_path, cmap):
     from service.capability import CapabilityResolver
 

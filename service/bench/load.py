@@ -225,7 +225,8 @@ def run_clients(base: str, token: str | None, clients: int, duration: float, mal
         # that every kind is measured however short the run; then the shares apply
         first = [malformed_share, 0.999] + [0.0] * (malformed_share > 0)  # popped from the end: bad, orders, plan
         with httpx.Client(base_url=base, timeout=30.0) as c:
-            while time.monotonic() < deadline and len(res.samples) + res.transport_errors < MAX_REQUESTS:
+            # the first requests go out even past the deadline, so a loaded machine still measures each kind
+            while (first or time.monotonic() < deadline) and len(res.samples) + res.transport_errors < MAX_REQUESTS:
                 x = first.pop() if first else rng.random()
                 t0 = time.perf_counter()
                 timing = None

@@ -165,6 +165,7 @@ class CapabilityMaps:
         self._lock = threading.Lock()
         self._loaded: OrderedDict[str, CapabilityMap] = OrderedDict()
         self._shipped: dict[str, CapabilityMap] = {}
+        self._reading: dict[str, threading.Lock] = {}  # a lock per map being read or built
 
     def is_loaded(self, map_hash: str) -> bool:
         """True when this library holds the map ``map_hash`` in memory."""
@@ -194,30 +195,55 @@ class CapabilityMaps:
             CapabilityMapError: bad arguments, or no map and ``build_if_missing`` False.
         """
         kin, grid, h, T, size = resolve_request(T_robot_bin, inner_size, tcp_offset, resolution)
+        # The library's lock guards only the dictionaries: reading or building a map
+        # holds that map's own lock, so other maps (the shipped one that health asks
+        # for) are served meanwhile, and a map asked for twice is built once.
         with self._lock:
-            if h in self._shipped:
-                return self._shipped[h]
-            if h in self._loaded:
-                self._loaded.move_to_end(h)
-                return self._loaded[h]
-            cmap = find_map(h, self.cache_dir)
-            if cmap is None:
-                if not build_if_missing:
-                    where = f"cache: {self.cache_dir}" if self.cache_dir is not None else "no cache folder"
-                    raise CapabilityMapError(
-                        f"capability map {h} is not built (run `graspstrat capability-map build`); {where}"
-                    )
-                request = {"T_robot_bin": T.round(9).tolist(), "inner_size": list(size), "resolution": resolution}
-                show = self.progress if progress is None else progress
-                cmap = build_map_on_grid(kin, grid, N_DIRECTIONS, progress=show, request=request)
-                if self.cache_dir is not None:
-                    saved = cached_map_path(self.cache_dir, h)
-                    save_map(cmap, saved)
-                    evict_lru(self.cache_dir, self.max_cache_bytes, keep=saved)
-            if resolve_request()[2] == h:
-                self._shipped[h] = cmap
+            held = self._held(h)
+            if held is not None:
+                return held
+            one = self._reading.setdefault(h, threading.Lock())
+        with one:
+            with self._lock:
+                held = self._held(h)
+            if held is not None:
+                return held
+            try:
+                cmap = find_map(h, self.cache_dir)
+                if cmap is None:
+                    if not build_if_missing:
+                        where = f"cache: {self.cache_dir}" if self.cache_dir is not None else "no cache folder"
+                        raise CapabilityMapError(
+                            f"capability map {h} is not built (run `graspstrat capability-map build`); {where}"
+                        )
+                    request = {"T_robot_bin": T.round(9).tolist(), "inner_size": list(size), "resolution": resolution}
+                    show = self.progress if progress is None else progress
+                    cmap = build_map_on_grid(kin, grid, N_DIRECTIONS, progress=show, request=request)
+                    if self.cache_dir is not None:
+                        saved = cached_map_path(self.cache_dir, h)
+                        save_map(cmap, saved)
+                        evict_lru(self.cache_dir, self.max_cache_bytes, keep=saved)
+                with self._lock:
+                    self._keep(h, cmap)
                 return cmap
-            self._loaded[h] = cmap
-            while len(self._loaded) > self.max_loaded:
-                self._loaded.popitem(last=False)
-            return cmap
+            finally:
+                with self._lock:
+                    self._reading.pop(h, None)
+
+    def _held(self, h: str) -> CapabilityMap | None:
+        """The map ``h`` if this library holds it (call with the lock held)."""
+        if h in self._shipped:
+            return self._shipped[h]
+        if h in self._loaded:
+            self._loaded.move_to_end(h)
+            return self._loaded[h]
+        return None
+
+    def _keep(self, h: str, cmap: CapabilityMap) -> None:
+        """Hold ``cmap`` as the map ``h`` (call with the lock held)."""
+        if resolve_request()[2] == h:
+            self._shipped[h] = cmap
+            return
+        self._loaded[h] = cmap
+        while len(self._loaded) > self.max_loaded:
+            self._loaded.popitem(last=False)

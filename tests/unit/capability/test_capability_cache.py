@@ -65,3 +65,35 @@ def test_memory_holds_at_most_max_loaded_maps_besides_the_shipped_one(tmp_path, 
     monkeypatch.setattr(store, "build_map_on_grid", _no_build)
     again = maps.load(**_req(0.55))  # read again from the cache, not built
     assert again.hash == a.hash and again is not a
+
+
+def test_a_map_being_built_holds_up_neither_other_maps_nor_a_second_build(tmp_path, monkeypatch):
+    import threading
+
+    maps = CapabilityMaps(tmp_path / "capability", progress=False)
+    real_build = store.build_map_on_grid
+    started, release, builds = threading.Event(), threading.Event(), []
+
+    def slow_build(*args, **kwargs):
+        builds.append(1)
+        started.set()
+        assert release.wait(10.0), "the test never released the build"
+        return real_build(*args, **kwargs)
+
+    monkeypatch.setattr(store, "build_map_on_grid", slow_build)
+    results = []
+    builders = [threading.Thread(target=lambda: results.append(maps.load(**_req(0.55)))) for _ in range(2)]
+    for t in builders:
+        t.start()
+    assert started.wait(10.0)
+    served = []
+    reader = threading.Thread(target=lambda: served.append(maps.default()))
+    reader.start()
+    reader.join(5.0)
+    try:
+        assert served, "the shipped map waited for another map's build"
+    finally:
+        release.set()
+        for t in builders:
+            t.join(30.0)
+    assert len(builds) == 1 and len(results) == 2 and results[0] is results[1]

@@ -252,8 +252,28 @@ class PalmCheck:
         T = np.repeat(np.eye(4)[None, None], len(ki), axis=0).repeat(len(steps), axis=1)
         T[:, :, :3, :3] = tool_rotations(a, x_hints[ki])[:, None]
         T[:, :, :3, 3] = positions[ki][:, None, :] - steps[None, :, None] * a[:, None, :]
-        out[ki, di] = (self.distance(T) >= self.clearance).all(axis=1)
+        out[ki, di] = self.clears(T).all(axis=1)
         return out
+
+    def clears(self, T_bin_tcp: np.ndarray) -> np.ndarray:
+        """(...,) True where the palm keeps ``clearance`` from every wall at the TCP poses
+        (..., 4, 4); the same verdict as ``distance(T) >= clearance``.
+
+        A corner's inward distance to a wall's face and its height above the wall's top
+        are lower bounds of the hull's distance to that wall (the distance of a point is
+        at least each of them, and both are linear, so their least over the hull is at a
+        corner): the exact distance is computed only for the poses whose bounds do not
+        already clear.
+        """
+        C = palm_corners(T_bin_tcp, self.hand)
+        ok = np.ones(C.shape[:-2], bool)
+        for w in self.walls:
+            u = ((C[..., :2] - np.asarray(w.point, float)) @ np.asarray(w.inward, float)).min(axis=-1)
+            v = (C[..., 2] - self.top).min(axis=-1)
+            near = ok & (np.maximum(u, v) < self.clearance)
+            if near.any():
+                ok[near] = wall_clearance(C[near], w.point, w.inward, self.top) >= self.clearance
+        return ok
 
 
 def top_candidates(

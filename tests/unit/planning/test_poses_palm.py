@@ -91,3 +91,25 @@ def test_a_slide_keeps_one_hand_orientation_within_a_degree(planner, catalog, sc
     for R in Rs[1:]:
         turn = math.degrees(math.acos(np.clip((np.trace(Rs[0].T @ R) - 1.0) / 2.0, -1.0, 1.0)))
         assert turn <= 1.0
+
+
+def test_the_palm_checks_bound_gives_the_verdict_of_the_exact_distance(catalog):
+    # poses all over the bin and above its walls, tilted up to 40 deg and turned freely:
+    # the check that skips far poses by a lower bound must agree with the exact distance
+    from service.planning.feasibility import PalmCheck
+    from service.planning.poses import tilted
+
+    scene = load_scene(scene_doc([("a", "apple", 0.0, 0.0, 0.0)], [WALL]), catalog)
+    palm = PalmCheck(tuple(scene.walls), float(scene.inner_size[2]), DEFAULT_HAND, CLEAR)
+    rng = np.random.default_rng(7)
+    n = 4000
+    pos = np.column_stack([rng.uniform(-0.36, 0.36, n), rng.uniform(-0.26, 0.26, n), rng.uniform(0.0, 0.35, n)])
+    T = np.repeat(np.eye(4)[None], n, axis=0)
+    for k in range(n):
+        toward = np.array([*rng.normal(size=2), 0.0])
+        a = tilted(DOWN, toward / np.linalg.norm(toward), float(rng.uniform(0.0, math.radians(40.0))))
+        T[k] = tcp_pose(pos[k], a, np.array([math.cos(rng.uniform(0, 6.3)), math.sin(rng.uniform(0, 6.3)), 0.0])).matrix()
+    exact = palm.distance(T) >= CLEAR
+    assert 0.2 < exact.mean() < 0.9  # both verdicts occur often
+    assert np.array_equal(palm.clears(T), exact)
+    assert np.array_equal(palm.clears(T.reshape(40, 100, 4, 4)), exact.reshape(40, 100))

@@ -248,12 +248,7 @@ class Database:
             self.conn.execute(stmt)
         # Kuzu table names are case-insensitive and IF NOT EXISTS skips silently, so
         # check that every table exists with the expected kind.
-        result = self.conn.execute("CALL show_tables() RETURN name AS name, type AS kind")
-        try:
-            found = read_rows(_TableRow, result.get_column_names(), result.get_all(), what="show_tables")
-        finally:
-            result.close()
-        tables = {str(t.name).lower(): str(t.kind) for t in found}
+        tables = {name.lower(): kind for name, kind in migrate.tables(self.conn).items()}
         for names, kind in ((graph_schema.node_tables(), "NODE"), (graph_schema.rel_tables(), "REL")):
             for name in names:
                 if tables.get(name.lower()) != kind:
@@ -380,12 +375,6 @@ class Database:
             pass  # retried after the next write
         finally:
             self.query_lock.release()
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class _TableRow:
-    name: str
-    kind: str
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

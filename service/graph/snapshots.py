@@ -392,24 +392,25 @@ class SnapshotStore:
                     stop = True
                     break
                 batch.append(nxt)
-            for part in ([batch] if len(batch) == 1 else [batch, *([r] for r in batch)]):
-                try:
-                    self._land(part)
-                except Exception as exc:  # noqa: BLE001 - reported to the readers of the snapshot
-                    if len(part) > 1:
-                        continue  # each snapshot on its own next
-                    sid = part[0].snapshot["id"]
-                    log.error("world model %s could not be stored: %s", sid, exc)
-                    self.pending.done(sid, str(exc) or type(exc).__name__)
-                else:
-                    for r in part:
-                        self.pending.done(r.snapshot["id"])
-                    if len(part) > 1:
-                        break
+            if len(batch) > 1 and self._land(batch) is None:
+                continue
+            for rows in batch:  # a single one, or each on its own after the batch failed
+                error = self._land([rows])
+                if error is not None:
+                    log.error("world model %s could not be stored: %s", rows.snapshot["id"], error)
+                    self.pending.done(rows.snapshot["id"], error)
 
-    def _land(self, batch: list[WorldModelRows]) -> None:
-        with self._db.session():
-            self._write(batch)
+    def _land(self, batch: list[WorldModelRows]) -> str | None:
+        """Write ``batch`` in one transaction and mark it landed; the error's text when
+        it failed (nothing of it is stored then)."""
+        try:
+            with self._db.session():
+                self._write(batch)
+        except Exception as exc:  # noqa: BLE001 - reported to the readers of the snapshot
+            return str(exc) or type(exc).__name__
+        for rows in batch:
+            self.pending.done(rows.snapshot["id"])
+        return None
 
     def _write(self, batch: list[WorldModelRows]) -> None:
         """Write snapshots in one transaction, with the retention's deletions (call

@@ -217,18 +217,13 @@ class PalmCheck:
         scene = obstacles.scene
         return cls(tuple(scene.walls), float(scene.inner_size[2]), hand, config.palm_clearance)
 
-    def distance(self, T_bin_tcp: np.ndarray, yaw_free: bool = False) -> np.ndarray:
+    def distance(self, T_bin_tcp: np.ndarray) -> np.ndarray:
         """(...,) least distance (m) of the palm to any wall for TCP poses (..., 4, 4)."""
-        C = palm_corners(T_bin_tcp, self.hand, yaw_free)
+        C = palm_corners(T_bin_tcp, self.hand)
         d = np.full(C.shape[:-2], np.inf)
         for w in self.walls:
             d = np.minimum(d, wall_clearance(C, w.point, w.inward, self.top))
         return d
-
-    def blocking(self, T_bin_tcp: np.ndarray) -> tuple[str, ...]:
-        """Ids of the walls the palm comes closer to than ``clearance`` at any of the poses (..., 4, 4)."""
-        C = palm_corners(T_bin_tcp, self.hand)
-        return tuple(w.id for w in self.walls if (wall_clearance(C, w.point, w.inward, self.top) < self.clearance).any())
 
     def approach_mask(
         self, positions: np.ndarray, x_hints: np.ndarray, directions: np.ndarray, back_off: float, mask: np.ndarray

@@ -66,6 +66,11 @@ class Obstacles:
     def tops(self) -> np.ndarray:
         return self._tops
 
+    @property
+    def normals(self) -> list[np.ndarray]:
+        """(N_i, 2) edge normals of each object's footprint, in ``scene.objects`` order."""
+        return self._normals
+
     def hits(
         self,
         region: np.ndarray,

@@ -85,19 +85,15 @@ def turn_hand(pose: Pose6D, angle: float) -> Pose6D:
     return Pose6D.from_matrix(T)
 
 
-def palm_corners(T_frame_tcp: np.ndarray, hand: HandGeometry, yaw_free: bool = False) -> np.ndarray:
+def palm_corners(T_frame_tcp: np.ndarray, hand: HandGeometry) -> np.ndarray:
     """(..., 8, 3) corners of the rigid palm box for TCP poses ``T_frame_tcp`` (..., 4, 4).
 
     The box spans ``palm_half_extent`` in the TCP's x and y and, along -z, from the
     palm (``palm_height`` above the fingertip plane) to the flange (``flange_offset``);
-    the compliant fingers below it are not part of it. ``yaw_free``: both half
-    extents are the larger one, so the box holds the palm at every turn of the hand
-    about its approach (for a pose whose final yaw is chosen later).
+    the compliant fingers below it are not part of it.
     """
     T = np.asarray(T_frame_tcp, float)
     hx, hy = hand.palm_half_extent
-    if yaw_free:
-        hx = hy = max(hx, hy)
     local = np.array([[sx * hx, sy * hy, -z] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)
                       for z in (hand.palm_height, hand.flange_offset)])
     return np.einsum("...ij,kj->...ki", T[..., :3, :3], local) + T[..., None, :3, 3]

@@ -38,6 +38,7 @@ from service.domain.scene import PlacedObject, ResolvedScene
 from service.domain.world import ActionKind, GraspNode, PreGraspAction, WorldModel
 from service.planning.config import PlannerConfig
 from service.planning.feasibility import Reach
+from service.planning.neighbours import Obstacles
 from service.planning.poses import DOWN, CapabilityLike, turn_hand
 from service.planning.world_model import build_world_model
 from spatial.footprint import bounding_radius, edge_normals, half_plane_depth, penetration, swept_hull
@@ -326,26 +327,9 @@ def _lacks(scene: ResolvedScene, tips: np.ndarray, r: float) -> list[tuple[objec
     return out
 
 
-@dataclass(frozen=True)
-class _SceneGeometry:
-    """Per-object geometry of one scene that every shove of a push search reads: the
-    enclosing circle (centre (2,), radius m) and the edge normals (N, 2) of each
-    footprint, in ``scene.objects`` order (bin frame)."""
-
-    centres: tuple[np.ndarray, ...]
-    radii: tuple[float, ...]
-    normals: tuple[np.ndarray, ...]
-
-    @classmethod
-    def of(cls, scene: ResolvedScene) -> "_SceneGeometry":
-        circles = [bounding_radius(b.footprint) for b in scene.objects]
-        return cls(tuple(c for c, _ in circles), tuple(r for _, r in circles),
-                   tuple(edge_normals(b.footprint) for b in scene.objects))
-
-
 def _shove(scene: ResolvedScene, mover_id: str, delta: np.ndarray, tolerance: float,
            mass_limit: float, config_margin: float = 0.005, max_depth: int = 3,
-           geometry: _SceneGeometry | None = None) -> tuple[ResolvedScene, tuple[str, ...]] | None:
+           geometry: Obstacles | None = None) -> tuple[ResolvedScene, tuple[str, ...]] | None:
     """The scene after ``mover_id`` slides by ``delta`` (2,) m, shoving what it meets.
 
     Every object the swept footprint of a moving object overlaps is shoved out of that
@@ -355,11 +339,11 @@ def _shove(scene: ResolvedScene, mover_id: str, delta: np.ndarray, tolerance: fl
     the push, the chain is deeper than ``max_depth``, or
     the mass moved exceeds ``mass_limit`` (kg). Objects not taller than
     ``config_margin`` above the mover's support (a ticket) are passed over. Returns
-    the scene and the shoved ids. ``geometry``: :meth:`_SceneGeometry.of` ``scene``,
-    when the caller has it already."""
+    the scene and the shoved ids. ``geometry``: the :class:`Obstacles` of ``scene``
+    (its footprints' enclosing circles and edge normals), when the caller has it already."""
     o = scene.object(mover_id)
     floor = o.support_height + config_margin
-    geo = geometry if geometry is not None else _SceneGeometry.of(scene)
+    geo = geometry if geometry is not None else Obstacles(scene)
     after = scene
     mass = 0.0
     moving: list[tuple[PlacedObject, np.ndarray, int]] = [(o, np.asarray(delta, float), 0)]
@@ -438,7 +422,7 @@ def push_off_wall(
     combined = sum((lack + limits.clearance) * np.asarray(w.inward, float) for w, lack in lacks)
     base = math.atan2(float(combined[1]), float(combined[0]))
     rebuilds = 0
-    geometry: _SceneGeometry | None = None
+    geometry: Obstacles | None = None
     for turn in fan_deg:
         ang = base + math.radians(turn)
         u = np.array([math.cos(ang), math.sin(ang)])
@@ -450,7 +434,7 @@ def push_off_wall(
             continue
         delta = dist * u
         if geometry is None:
-            geometry = _SceneGeometry.of(scene)
+            geometry = Obstacles(scene)
         shoved = _shove(scene, o.id, delta, config.collision_tolerance, mass_limit, config.obstacle_margin,
                         geometry=geometry)
         if shoved is None:

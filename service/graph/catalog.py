@@ -27,12 +27,15 @@ class CatalogStore:
 
     :meth:`all` answers from the entries it read last until this store writes the
     catalog again (every plan asks for it): the database file is open in this one
-    store (an OS lock keeps other writers out), so nothing else changes it.
+    store (an OS lock keeps other writers out), so nothing else changes it. Answering
+    from those entries takes no lock, so a plan never waits behind a snapshot being
+    written; a write drops them (under the database lock) before it changes the
+    catalog, and the next read after it reads the catalog again.
     """
 
     def __init__(self, db: Database) -> None:
         self._db = db
-        self._all: dict[str, CatalogEntry] | None = None  # guarded by the database lock
+        self._all: dict[str, CatalogEntry] | None = None  # set under the database lock
 
     def seed(self, entries: Iterable[CatalogEntry]) -> int:
         """Store ``entries`` if the catalog is empty; return how many were stored."""
@@ -49,6 +52,10 @@ class CatalogStore:
 
     def all(self) -> dict[str, CatalogEntry]:
         """Every catalog entry, by type (a new dict; the entries are frozen)."""
+        known = self._all  # one reference read: the entries as of the last write
+        if known is not None:
+            self._db.check_open()
+            return dict(known)
         with self._db.session():
             if self._all is None:
                 self._all = {e.type: e for e in self._db.fetch("catalog_all", CatalogEntry)}

@@ -207,6 +207,35 @@ def test_catalog_crud(store, catalog):
     assert store.catalog.all() == dict(catalog)
 
 
+def test_catalog_reads_follow_every_write(store, catalog):
+    assert store.catalog.all() == dict(catalog)  # read, so later reads could answer from it
+    durian = CatalogEntry(type="durian", shape="ellipsoid", dimensions=(0.25, 0.2, 0.2), mass=1.5,
+                          fragility=0.2, max_force=50.0, grasp_types=("top",))
+    store.catalog.create(durian)
+    assert store.catalog.all()["durian"] == durian
+    heavier = durian.model_copy(update={"mass": 2.0})
+    store.catalog.update("durian", heavier)
+    assert store.catalog.all()["durian"] == heavier
+    store.catalog.delete("durian")
+    assert "durian" not in store.catalog.all()
+    answer = store.catalog.all()
+    answer.pop("apple")  # the caller's copy; the store's entries stay
+    assert "apple" in store.catalog.all()
+
+
+def test_a_catalog_read_does_not_wait_for_a_write_in_progress(store, catalog):
+    store.catalog.all()
+    read: list[dict] = []
+    with store._db.lock:  # a snapshot being written holds the database lock
+        reader = threading.Thread(target=lambda: read.append(store.catalog.all()), daemon=True)
+        reader.start()
+        reader.join(5.0)
+        finished_while_locked = not reader.is_alive()
+    reader.join(5.0)
+    assert finished_while_locked
+    assert read == [dict(catalog)]
+
+
 def test_catalog_entries_as_documents_are_validated(store):
     doc = {"type": "kiwi", "shape": "sphere", "dimensions": [0.05, 0.05, 0.05], "mass": 0.08,
            "fragility": 0.4, "max_force": 15.0, "grasp_types": ["top"]}

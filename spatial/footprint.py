@@ -70,8 +70,11 @@ def half_extent_along(shape: str, yaw: float, length: float, width: float, angle
 
 def edge_normals(poly: np.ndarray) -> np.ndarray:
     """(N, 2) outward unit normals of a counter-clockwise polygon's edges."""
-    e = np.roll(poly, -1, axis=0) - poly
-    n = np.stack([e[:, 1], -e[:, 0]], axis=1)
+    n = np.empty_like(poly, dtype=float)
+    n[:-1, 0] = poly[1:, 1] - poly[:-1, 1]  # (dy, -dx) of the edge to the next vertex
+    n[:-1, 1] = poly[:-1, 0] - poly[1:, 0]
+    n[-1, 0] = poly[0, 1] - poly[-1, 1]
+    n[-1, 1] = poly[-1, 0] - poly[0, 0]
     return n / np.maximum(np.sqrt((n * n).sum(axis=1)), 1e-15)[:, None]
 
 
@@ -132,13 +135,23 @@ def half_plane_depth(poly: np.ndarray, point: np.ndarray, inward: np.ndarray) ->
 
 
 def swept_hull(poly: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """Convex hull (counter-clockwise) of a convex polygon and its copy moved by ``delta`` (2,)."""
-    return convex_hull(np.concatenate([poly, poly + delta]))
+    """Convex hull (counter-clockwise) of a convex polygon and its copy moved by ``delta`` (2,).
+
+    A vertex whose two edges both face along ``delta`` lies inside the polygon moved a
+    little, and its moved copy, where both face against it, inside the polygon moved a
+    little less: neither can be a vertex of the hull, so neither enters it.
+    """
+    d = np.asarray(delta, float)
+    ahead = edge_normals(poly) @ d  # (N,) of the edge from vertex i to vertex i + 1
+    before = np.concatenate([ahead[-1:], ahead[:-1]])  # of the edge into vertex i
+    still = (ahead <= 0.0) | (before <= 0.0)
+    moved = (ahead >= 0.0) | (before >= 0.0)
+    return convex_hull(np.concatenate([poly[still], poly[moved] + d]))
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull of (N, 2) points (monotone chain)."""
-    pts = sorted(map(tuple, np.round(points, 12)))
+    pts = sorted(map(tuple, np.round(points, 12).tolist()))
     if len(pts) <= 2:
         return np.array(pts)
 

@@ -93,6 +93,19 @@ def planar_transform(x: float, y: float, z: float, yaw: float) -> np.ndarray:
     return transform(rot_z(yaw), (x, y, z))
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product along the last axis of (..., 3) arrays (faster than ``np.cross``
+    for small stacks)."""
+    return np.stack(
+        (
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ),
+        axis=-1,
+    )
+
+
 def rotate_2d(points: np.ndarray, yaw: float) -> np.ndarray:
     """Rotate (N, 2) points about the origin by ``yaw`` rad (counter-clockwise)."""
     c, s = math.cos(yaw), math.sin(yaw)

@@ -19,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from spatial.transforms import wrap_angle
+from spatial.transforms import cross, wrap_angle
 
 #: Shape of the arm-angle arcs: ``(centre, half_width)`` arrays; ``half_width < 0`` is empty.
 Arc = tuple[np.ndarray, np.ndarray]
@@ -49,18 +49,6 @@ def normalize(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     ok = n > 1e-12
     return np.where(ok, v / np.where(ok, n, 1.0), fallback)
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product along the last axis (faster than np.cross for small stacks)."""
-    return np.stack(
-        (
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ),
-        axis=-1,
-    )
 
 
 def arc_at_least(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, lower: float) -> Arc:

@@ -210,7 +210,4 @@ def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarr
     negative inside (minus the depth), a lower bound of the distance outside."""
     n = edge_normals(poly)
     off = (poly * n).sum(axis=1)  # n_e . v_e
-    out = np.full(x.shape, -np.inf)
-    for (nx, ny), c in zip(n, off):
-        out = np.maximum(out, x * nx + y * ny - c)
-    return out
+    return (x[..., None] * n[:, 0] + y[..., None] * n[:, 1] - off).max(axis=-1)

@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from spatial.hand import HandGeometry
-from spatial.transforms import Pose6D, rot_z, transform
+from spatial.transforms import Pose6D, cross, rot_z, transform
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -32,16 +32,40 @@ def tool_rotations(approach: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     bin's y (or x when the approach lies along y).
     """
     z = np.asarray(approach, float)
+    h = np.asarray(x_hint, float)
+    if z.shape == (3,) and h.shape == (3,):
+        return _tool_rotation_one(z, h)
     z = z / np.linalg.norm(z, axis=-1, keepdims=True)
-    h = np.broadcast_to(np.asarray(x_hint, float), np.broadcast_shapes(z.shape, np.shape(x_hint)))
+    h = np.broadcast_to(h, np.broadcast_shapes(z.shape, h.shape))
     z = np.broadcast_to(z, h.shape)
     x = h - np.sum(h * z, axis=-1, keepdims=True) * z
     n = np.linalg.norm(x, axis=-1, keepdims=True)
-    fallback = np.where(np.abs(z[..., 1:2]) < 0.9, np.cross(z, [0.0, 1.0, 0.0]), np.cross(z, [1.0, 0.0, 0.0]))
-    x = np.where(n < 1e-9, fallback, x)
+    if (n < 1e-9).any():
+        fallback = np.where(np.abs(z[..., 1:2]) < 0.9, cross(z, _Y), cross(z, _X))
+        x = np.where(n < 1e-9, fallback, x)
     x = x / np.linalg.norm(x, axis=-1, keepdims=True)
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=-1)
+    return np.stack([x, cross(z, x), z], axis=-1)
+
+
+_X = np.array([1.0, 0.0, 0.0])
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+def _tool_rotation_one(z: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """:func:`tool_rotations` of one approach and hint (3,), in scalar arithmetic."""
+    zx, zy, zz = z.tolist()
+    norm = math.sqrt(zx * zx + zy * zy + zz * zz)
+    zx, zy, zz = zx / norm, zy / norm, zz / norm
+    hx, hy, hz = h.tolist()
+    d = hx * zx + hy * zy + hz * zz
+    xx, xy, xz = hx - d * zx, hy - d * zy, hz - d * zz
+    n = math.sqrt(xx * xx + xy * xy + xz * xz)
+    if n < 1e-9:  # across the approach and the bin's y, or x when the approach lies along y
+        xx, xy, xz = (-zz, 0.0, zx) if abs(zy) < 0.9 else (0.0, zz, -zy)
+        n = math.sqrt(xx * xx + xy * xy + xz * xz)
+    xx, xy, xz = xx / n, xy / n, xz / n
+    yx, yy, yz = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx
+    return np.array([[xx, yx, zx], [xy, yy, zy], [xz, yz, zz]])
 
 
 def planar_axis(yaw: float) -> np.ndarray:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from spatial.camera import Intrinsics, pixel_rays, project, unproject
-from spatial.footprint import CURVE_VERTICES, disc, ellipse, penetration, rectangle
+from spatial.footprint import CURVE_VERTICES, disc, ellipse, penetration, rectangle, swept_hull
 from spatial.hand import TCP_OFFSET, HandGeometry
-from spatial.transforms import Pose6D, invert, planar_transform, wrap_angle
+from spatial.transforms import Pose6D, cross, invert, planar_transform, wrap_angle
 from spatial.walls import bin_wall_slabs, wall_excess
 
 
@@ -152,3 +152,33 @@ def test_spatial_imports_no_project_package_and_adapters_never_import_the_servic
 
     assert {m for _, m in imports("spatial")} <= {"__future__", "dataclasses", "math", "typing", "numpy", "spatial"}
     assert not [f for f, m in imports("hardware_adapters") if m == "service"]
+
+
+def _support(poly: np.ndarray, n: int = 360) -> np.ndarray:
+    """How far a polygon reaches along ``n`` directions around the circle (m)."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return (poly @ np.stack([np.cos(t), np.sin(t)])).max(axis=0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_swept_hull_is_the_hull_of_both_copies(seed):
+    rng = np.random.default_rng(seed)
+    for i in range(300):
+        pose = (*rng.normal(size=2), rng.uniform(-math.pi, math.pi))
+        size = rng.uniform(0.02, 0.3, size=2)
+        poly = rectangle(*pose, *size) if i % 2 else ellipse(*pose, *size)
+        delta = rng.normal(size=2) * rng.choice([0.0, 1e-7, 0.05, 1.0])
+        if i % 5 == 0:  # along an edge, where vertices of both copies line up
+            delta = (poly[1] - poly[0]) * rng.uniform(-2.0, 2.0)
+        hull = swept_hull(poly, delta)
+        assert np.allclose(_support(hull), _support(np.concatenate([poly, poly + delta])), atol=1e-11)
+        edges = np.roll(hull, -1, axis=0) - hull
+        assert np.hypot(edges[:, 0], edges[:, 1]).min() > 1e-12  # no repeated vertex
+        assert (edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1) >= -1e-12).all()
+
+
+def test_cross_is_numpys_cross_along_the_last_axis():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(5, 4, 3)), rng.normal(size=(4, 3))
+    assert np.allclose(cross(a, b), np.cross(a, b))
+    assert np.allclose(cross(a[0, 0], b[0]), np.cross(a[0, 0], b[0]))

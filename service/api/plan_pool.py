@@ -22,12 +22,13 @@ died) is replaced at the next request.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import multiprocessing
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,9 +173,36 @@ class PlanPool:
         answer, see the module docstring); :class:`MapNeeded` when no capability map
         covers the bin yet (nothing is stored). Raises ``SceneError`` (or the
         ``ValidationError`` planning raised) for a scene that breaks the rules."""
-        pool = self._executor()
+        pool, future = self._submit(doc, catalog, order, ranking)
+        return self._finish(pool, future)
+
+    async def plan_async(
+        self, doc: Any, catalog: Mapping[str, Any], order: Sequence[str] | None, ranking: str
+    ) -> dict[str, Any] | MapNeeded:
+        """:meth:`plan`, awaited on the event loop: no thread waits for the worker, and
+        the snapshot is accepted on the loop unless the writer is behind (then in a
+        thread, which waits for room)."""
+        pool, future = self._submit(doc, catalog, order, ranking)
         try:
-            kind, value = pool.submit(_plan_in_worker, doc, dict(catalog), order, ranking).result()
+            await asyncio.wrap_future(future)
+        except BrokenProcessPool:
+            pass  # _finish replaces the pool and raises it again
+        snapshots = self._store.snapshots
+        if snapshots.pending.has_room(snapshots.max_pending):
+            return self._finish(pool, future)
+        return await asyncio.to_thread(self._finish, pool, future)
+
+    def _submit(
+        self, doc: Any, catalog: Mapping[str, Any], order: Sequence[str] | None, ranking: str
+    ) -> tuple[ProcessPoolExecutor, Future]:
+        pool = self._executor()
+        return pool, pool.submit(_plan_in_worker, doc, dict(catalog), order, ranking)
+
+    def _finish(self, pool: ProcessPoolExecutor, future: Future) -> dict[str, Any] | MapNeeded:
+        """The answer of a worker's :func:`_plan_in_worker`: the plan with its snapshot
+        accepted for writing, the map needed, or the refusal raised."""
+        try:
+            kind, value = future.result()
         except BrokenProcessPool:
             log.warning("a planning worker died; the pool is started again")
             with self._lock:

@@ -18,13 +18,16 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Response
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import MapJobsDep, MetricsDep, OrdersDep, PlansDep, RuntimeDep
 from service.api.plan_pool import MapNeeded
 from service.api.schemas import ERROR_RESPONSES, MapJob, MapJobAccepted, PlanIn, PlanOut
 from service.api.strict_json import StrictJSONRoute
+from service.bootstrap import Runtime
 from service.capability.jobs import MapJobs
 from service.domain.scene import load_scene
+from service.execution.service import OrderService
 from service.errors import ConflictError, SceneError, ValidationError
 
 router = APIRouter(prefix="/api", tags=["planning"], route_class=StrictJSONRoute, responses=ERROR_RESPONSES)
@@ -34,15 +37,15 @@ router = APIRouter(prefix="/api", tags=["planning"], route_class=StrictJSONRoute
     "/plan", response_model=PlanOut, summary="Plan one iteration",
     responses={202: {"model": MapJobAccepted, "description": "a capability map is being built; follow the job"}},
 )
-def plan(
+async def plan(
     runtime: RuntimeDep, orders: OrdersDep, metrics: MetricsDep, jobs: MapJobsDep, plans: PlansDep,
     response: Response, body: PlanIn,
 ) -> Any:
     """The body is JSON, ``{}`` to perceive and plan the cell as it is. A scene whose bin
     no capability map covers yet answers 202 with a job that builds the map (422 when
     the bin is too large for one); plan again once the job is ``done``."""
+    catalog = runtime.catalog()
     if body.order is not None:
-        catalog = runtime.catalog()
         for i, t in enumerate(body.order):
             if t not in catalog:
                 raise ValidationError(f"order[{i}]", f"unknown type {t!r}")
@@ -52,29 +55,42 @@ def plan(
     t0 = time.perf_counter()
     if body.scene is not None and plans is not None:
         try:  # scene validation, the map check and planning run in a planning process
-            result = plans.plan(body.scene, runtime.catalog(), order, body.ranking)
+            result = await plans.plan_async(body.scene, catalog, order, body.ranking)
         except SceneError as exc:
             raise _in_scene(exc) from None
         if isinstance(result, MapNeeded):
             return _map_job(jobs, result.T_robot_bin, result.inner_size)
     else:
-        if body.scene is not None:
-            try:
-                scene = load_scene(body.scene, runtime.catalog())
-            except SceneError as exc:
-                raise _in_scene(exc) from None
-            if not jobs.covered(scene.T_robot_bin, tuple(scene.inner_size)):
-                return _map_job(jobs, scene.T_robot_bin, tuple(scene.inner_size))
-        t0 = time.perf_counter()
-        try:
-            result = orders.plan(body.scene, order, body.ranking)
-        except SceneError as exc:
-            raise _in_scene(exc) from None
+        here = await run_in_threadpool(_plan_here, runtime, orders, jobs, body, catalog, order)
+        if isinstance(here, JSONResponse):
+            return here
+        result, planning_s = here
+        t0 = time.perf_counter() - planning_s
     total = time.perf_counter() - t0
     metrics.observe_plan(total, result.get("timing_ms"))
     parts = ", ".join(f"{k};dur={float(v):.3f}" for k, v in (result.get("timing_ms") or {}).items())
     response.headers["Server-Timing"] = f"total;dur={total * 1e3:.3f}" + (f", {parts}" if parts else "")
     return result
+
+
+def _plan_here(
+    runtime: Runtime, orders: OrderService, jobs: MapJobs, body: PlanIn, catalog: dict, order: list[str] | None
+) -> tuple[dict[str, Any], float] | JSONResponse:
+    """Plan in the server's own process (no planning processes yet, or the cell as it
+    is): the plan and the seconds its planning took, or the 202 of a map job."""
+    if body.scene is not None:
+        try:
+            scene = load_scene(body.scene, catalog)
+        except SceneError as exc:
+            raise _in_scene(exc) from None
+        if not jobs.covered(scene.T_robot_bin, tuple(scene.inner_size)):
+            return _map_job(jobs, scene.T_robot_bin, tuple(scene.inner_size))
+    t0 = time.perf_counter()
+    try:
+        result = orders.plan(body.scene, order, body.ranking)
+    except SceneError as exc:
+        raise _in_scene(exc) from None
+    return result, time.perf_counter() - t0
 
 
 def _map_job(jobs: MapJobs, T_robot_bin: Any, inner_size: tuple[float, float, float]) -> JSONResponse:

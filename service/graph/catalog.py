@@ -30,7 +30,7 @@ class CatalogStore:
     store (an OS lock keeps other writers out), so nothing else changes it. Answering
     from those entries takes no lock, so a plan never waits behind a snapshot being
     written; a write drops them (under the database lock) before it changes the
-    catalog, and the next read after it reads the catalog again.
+    catalog and reads the catalog again after it.
     """
 
     def __init__(self, db: Database) -> None:
@@ -48,6 +48,7 @@ class CatalogStore:
                 return 0
             self._all = None
             self._db.exec("catalog_create", {"rows": rows})
+            self._reread()
             return len(rows)
 
     def all(self) -> dict[str, CatalogEntry]:
@@ -58,8 +59,12 @@ class CatalogStore:
             return dict(known)
         with self._db.session():
             if self._all is None:
-                self._all = {e.type: e for e in self._db.fetch("catalog_all", CatalogEntry)}
-            return dict(self._all)
+                self._reread()
+            return dict(self._all or {})
+
+    def _reread(self) -> None:
+        """Read the entries :meth:`all` answers from (call with the database lock held)."""
+        self._all = {e.type: e for e in self._db.fetch("catalog_all", CatalogEntry)}
 
     def count(self) -> int:
         with self._db.session():
@@ -81,6 +86,7 @@ class CatalogStore:
                 raise ConflictError(f"catalog type {entry.type!r} already exists")
             self._all = None
             self._db.exec("catalog_create", {"rows": [_params(entry)]})
+            self._reread()
         return entry
 
     def update(self, type_: str, entry: CatalogEntry | dict) -> CatalogEntry:
@@ -92,6 +98,7 @@ class CatalogStore:
             self._all = None
             if not self._db.fetch("catalog_update", _TypeRow, _params(entry)):
                 raise NotFoundError(f"no catalog entry of type {type_!r}")
+            self._reread()
         return entry
 
     def delete(self, type_: str) -> None:
@@ -101,6 +108,7 @@ class CatalogStore:
                 raise NotFoundError(f"no catalog entry of type {type_!r}")
             self._all = None
             self._db.exec("catalog_delete", {"type": str(type_)})
+            self._reread()
 
 
 def _as_entry(entry: Any, field: str) -> CatalogEntry:

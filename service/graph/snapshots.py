@@ -261,6 +261,12 @@ class PendingWrites:
             now = set(self._ids)
             return self._cond.wait_for(lambda: not (now & self._ids), timeout)
 
+    def has_room(self, limit: int) -> bool:
+        """Whether fewer than ``limit`` snapshots are pending now (accepting one more
+        would not wait)."""
+        with self._cond:
+            return len(self._ids) < limit
+
     def wait_room(self, limit: int, timeout: float = LANDING_TIMEOUT_S) -> bool:
         """Wait until fewer than ``limit`` snapshots are pending; False after ``timeout`` s."""
         with self._cond:

@@ -1,0 +1,57 @@
+"""The planning processes of ``POST /api/plan``: awaited or waited for, the plan is the
+same and its snapshot is stored; a worker that dies is replaced at the next plan."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+
+from concurrent.futures.process import BrokenProcessPool
+
+import pytest
+
+from service.api.plan_pool import PlanPool
+from service.graph import GraphStore
+from tests.doubles.scenes import load_scenario
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+@pytest.fixture
+def pool_and_store(tmp_path, planner, catalog):
+    store = GraphStore(tmp_path / "graph.kuzu", retention=50)
+    store.catalog.seed(catalog.values())
+    pool = PlanPool(planner, store, None, workers=1)
+    pool.warm_up()
+    yield pool, store
+    pool.close()
+    store.close()
+
+
+def _ranked(plan: dict) -> list[tuple]:
+    return [(e["object_id"], e["grasp_type"], round(e["score"], 9)) for e in plan["ranked"]]
+
+
+def test_an_awaited_plan_is_the_waited_one_and_both_are_stored(pool_and_store, catalog):
+    pool, store = pool_and_store
+    doc = load_scenario("exp1-wall")
+    waited = pool.plan(doc, catalog, None, "finger-aware")
+    awaited = asyncio.run(pool.plan_async(doc, catalog, None, "finger-aware"))
+    assert _ranked(waited) == _ranked(awaited) and _ranked(waited)
+    assert waited["world_model_id"] != awaited["world_model_id"]
+    assert store.snapshots.flush()
+    for plan in (waited, awaited):
+        assert store.snapshots.grasp_nodes(plan["world_model_id"])
+
+
+def test_a_worker_that_died_is_replaced_at_the_next_plan(pool_and_store, catalog):
+    pool, _ = pool_and_store
+    doc = load_scenario("exp1-top")
+    first = pool.plan(doc, catalog, None, "finger-aware")
+    for pid in list(pool._executor()._processes):  # noqa: SLF001 - the worker to kill
+        os.kill(pid, signal.SIGKILL)
+    with pytest.raises(BrokenProcessPool):
+        asyncio.run(pool.plan_async(doc, catalog, None, "finger-aware"))
+    again = asyncio.run(pool.plan_async(doc, catalog, None, "finger-aware"))
+    assert _ranked(again) == _ranked(first)

@@ -44,15 +44,20 @@ class Obstacles:
         self._polys = [o.footprint for o in objs]
         self._normals = [edge_normals(p) for p in self._polys]
         self._table_normals = {t.id: edge_normals(t.polygon) for t in scene.tables}
-        centres = [bounding_radius(p) for p in self._polys]
-        self._centres = np.array([c for c, _ in centres]).reshape(-1, 2)
-        self._radii = np.array([r for _, r in centres])
         self._tops = np.array([o.z + 0.5 * o.entry.height for o in objs])
         self._ids = [o.id for o in objs]
-        # each object's clearance to the nearest bin wall (m)
-        self.wall_gaps = np.array(
-            [min(float(((o.footprint - w.point) @ w.inward).min()) for w in scene.walls) for o in objs]
-        )
+        if objs:  # every footprint's vertices in one array, each object's a run of rows
+            points = np.concatenate(self._polys)
+            counts = np.array([len(p) for p in self._polys])
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            self._centres = np.add.reduceat(points, starts, axis=0) / counts[:, None]  # vertex means
+            offsets = points - np.repeat(self._centres, counts, axis=0)
+            self._radii = np.sqrt(np.maximum.reduceat((offsets * offsets).sum(axis=1), starts))
+            # each object's clearance to the nearest bin wall (m)
+            gaps = [np.minimum.reduceat((points - w.point) @ w.inward, starts) for w in scene.walls]
+            self.wall_gaps = np.min(gaps, axis=0) if gaps else np.full(len(objs), np.inf)
+        else:
+            self._centres, self._radii, self.wall_gaps = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
 
     @property
     def centres(self) -> np.ndarray:

@@ -74,11 +74,7 @@ R12 Success at the constraint. Wall: the object's footprint ends within
     it, the object falls -> failure). Otherwise ``slide_failed``; the object stays
     where the slide left it.
 R13 Pinch. At the constraint the hand pinches the object's edge: R8 and R9 apply;
-    a span wider than ``max_aperture`` -> ``too_large``. Edge: the span is the
-    overhang's thickness (thumb under it, fingers on top). Wall: the thumb and fingers
-    close across the floor toward the wall, so the span is the object's horizontal
-    extent along the hand's x axis within the fingers' band (the HIR width about the
-    TCP), not its vertical thickness (:func:`~hardware_adapters.sim.outcome.grasp.pinch_span`).
+    an object thicker than ``max_aperture`` -> ``too_large``.
 
 Observers (:func:`observer_torques`): finger torques are the contact forces times the
 metacarpal lever (thumb ``F``, each finger ``F/2``) plus sensor noise; a grasp is

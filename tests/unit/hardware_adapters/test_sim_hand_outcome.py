@@ -367,22 +367,6 @@ def test_wall_slide_succeeds_in_free_space():
     assert out.duration_s > 5.0  # slides are slow, Cartesian-impedance moves
 
 
-def test_a_wall_pinch_closes_across_the_floor_so_a_flat_book_is_too_large():
-    # slid flush against the +y wall (wall at y = 0.2): the pinch toward the wall spans
-    # the book's 0.17 m depth, not its 0.03 m (vertical) thickness
-    w = make_world(body("book", "book", 0.0, 0.0))
-    _, _, ex = cell(w)
-    out = ex.execute(slide_command(w, "wall", (0.0, 0.0), (0.0, 0.2 - 0.085), 0.03, 0.015, object_xy=True))
-    assert out.reason == "too_large" and not out.success, out
-    assert pos(w, "book")[1] == pytest.approx(0.2 - 0.085, abs=0.005)  # the slide itself reached the wall
-    assert "book" in w.bodies and not w.delivered
-    # a cucumber lying across the pinch (along the wall normal) is too long for it as well
-    w2 = make_world(body("cucumber", "cucumber", 0.0, 0.0, yaw=math.pi / 2))
-    _, _, ex2 = cell(w2)
-    out2 = ex2.execute(slide_command(w2, "wall", (0.0, 0.0), (0.0, 0.2 - 0.11), 0.045, 0.0225, object_xy=True))
-    assert out2.reason == "too_large", out2
-
-
 def test_short_slide_needs_the_contact_pose():
     # 1 cm from the wall: the planner's path is one pose; its start must be given
     def run(**kw):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from spatial.camera import Intrinsics, pixel_rays, project, unproject
-from spatial.footprint import CURVE_VERTICES, disc, ellipse, extent_in_band, penetration, rectangle, swept_hull
+from spatial.footprint import CURVE_VERTICES, disc, ellipse, penetration, rectangle, swept_hull
 from spatial.hand import TCP_OFFSET, HandGeometry
 from spatial.transforms import Pose6D, cross, invert, planar_transform, wrap_angle
 from spatial.walls import bin_wall_slabs, wall_excess
@@ -152,18 +152,6 @@ def test_spatial_imports_no_project_package_and_adapters_never_import_the_servic
 
     assert {m for _, m in imports("spatial")} <= {"__future__", "dataclasses", "math", "typing", "numpy", "spatial"}
     assert not [f for f, m in imports("hardware_adapters") if m == "service"]
-
-
-def test_extent_in_band_clips_the_polygon_to_the_band():
-    square = rectangle(0.0, 0.0, 0.0, 0.2, 0.2)
-    x = np.array([1.0, 0.0])
-    assert extent_in_band(square, np.zeros(2), x, 0.05) == pytest.approx(0.2)
-    assert extent_in_band(square, np.array([0.0, 0.5]), x, 0.05) == 0.0  # the band misses it
-    # a diamond: the band through its centre cuts it where the borders cross the edges
-    diamond = rectangle(0.0, 0.0, math.pi / 4, 0.2, 0.2)
-    half = 0.1 * math.sqrt(2.0)
-    assert extent_in_band(diamond, np.zeros(2), x, 0.05) == pytest.approx(2 * half)
-    assert extent_in_band(diamond, np.array([0.0, 0.1]), x, 0.02) == pytest.approx(2 * (half - 0.08))
 
 
 def _support(poly: np.ndarray, n: int = 360) -> np.ndarray:

@@ -7,7 +7,8 @@ import pytest
 from hardware_adapters.robots.lwr import LWRKinematics
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def kin() -> LWRKinematics:
-    """The LWR arm's kinematics (analytic FK/IK, joint limits)."""
+    """The LWR arm's kinematics (analytic FK/IK, joint limits); read-only, built once
+    per worker so that its tests spread over the workers."""
     return LWRKinematics()

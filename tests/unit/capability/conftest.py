@@ -9,9 +9,10 @@ import pytest
 from service.capability import CapabilityMap, load_map_file, shipped_map_path
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def cmap() -> CapabilityMap:
-    """The shipped map of the reference cell, read from the package."""
+    """The shipped map of the reference cell, read from the package (read-only: one
+    per worker)."""
     return load_map_file(shipped_map_path())
 
 

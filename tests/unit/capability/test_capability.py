@@ -149,6 +149,7 @@ def test_reachable_cells_have_ik_solutions(cmap, kin):
     assert ep.max() < 1e-3 and er.max() < math.radians(0.5)
 
 
+@pytest.mark.slow
 def test_unreachable_cells_have_no_ik_solution(cmap, kin):
     rng = np.random.default_rng(2)
     vi, di = np.nonzero(~cmap.reachable_table)
@@ -286,6 +287,7 @@ def test_default_request_loads_the_shipped_map_without_building(cache, monkeypat
     assert not cache.exists()
 
 
+@pytest.mark.slow
 def test_other_maps_are_built_once_and_cached(cache, monkeypatch):
     req = dict(T_robot_bin=T_at(0.55, 0.05), inner_size=(0.1, 0.08, 0.1), tcp_offset=0.18, resolution=0.05)
     with pytest.raises(CapabilityMapError, match="not built"):
@@ -381,6 +383,7 @@ def test_cli_render_writes_a_png(tmp_path, capsys):
     assert 0 <= stats["capability_min"] < stats["capability_max"] <= 1
 
 
+@pytest.mark.slow
 def test_direction_lookup_is_the_exact_nearest(cmap):
     rng = np.random.default_rng(5)
     A = rng.normal(size=(200_000, 3)) * rng.uniform(0.01, 10.0, size=(200_000, 1))

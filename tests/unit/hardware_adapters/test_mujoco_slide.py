@@ -110,6 +110,7 @@ def _top(x: float, z: float) -> PickCommand:
     return PickCommand("apple-1", "top", G, P, stiffness=0.5)
 
 
+@pytest.mark.slow
 def test_the_hand_keeps_the_strip_of_the_latest_attempt_only_when_asked():
     world = _world(_apple(0.1), SimBody("orange-1", "orange", "sphere", (0.078, 0.078, 0.075), 0.2, 30.0, 0.3,
                                         -0.15, 0.05, 0.0375, 0.0, (240, 140, 20)))
@@ -128,6 +129,7 @@ def test_the_hand_keeps_the_strip_of_the_latest_attempt_only_when_asked():
     assert plain.last_strip_png() is None
 
 
+@pytest.mark.slow
 def test_same_scene_and_seed_give_the_same_outcome_and_the_same_bin():
     doc = json.loads(resources.files("service.data").joinpath("scenarios/exp1-top.json").read_text())
     scene = load_scene(doc, load_default_catalog())

@@ -8,7 +8,8 @@ from service.perception import DepthDetector
 from service.simulation import sim_detector
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def detector() -> DepthDetector:
-    """The depth detector calibrated for the simulated cell's camera and empty bin."""
+    """The depth detector calibrated for the simulated cell's camera and empty bin
+    (read-only; it caches the empty bin per camera pose: one per worker)."""
     return sim_detector()

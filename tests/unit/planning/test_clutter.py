@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from service.capability import CapabilityMaps, CapabilityResolver
 from service.domain.order import Attempt, Order
 from service.domain.scene import load_scene
@@ -116,6 +118,7 @@ def test_the_identical_grasp_is_never_repeated_in_an_unchanged_bin():
 # ---------------------------------------------------------------------------- pre-grasp actions
 
 
+@pytest.mark.slow
 def test_book_and_mango_order_on_a_generated_bin_delivers_the_book_after_the_way_is_cleared(planner, catalog):
     doc = generate_bin(44, n_objects=8, coverage=(0.40, 0.45), catalog=catalog)
     doc["order"] = ["book", "mango"]
@@ -172,6 +175,7 @@ def test_a_mango_pinned_against_a_wall_by_its_neighbours_is_pushed_free_and_deli
     assert not any(it.state == "damaged" for it in order.items)
 
 
+@pytest.mark.slow
 def test_every_new_node_is_in_the_graph_after_a_run(tmp_path, catalog):
     doc = generate_bin(44, n_objects=8, coverage=(0.40, 0.45), catalog=catalog)
     doc["order"] = ["book", "mango"]

@@ -873,7 +873,7 @@ def _label_clear(scene, plan: FingerPlan, target_id: str) -> bool:
     return True
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # read-only: one per worker, its tests spread over the workers
 def exp2_full():
     return load_finger_scene(None, noise=True, seed=3)
 

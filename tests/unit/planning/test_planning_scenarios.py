@@ -12,7 +12,7 @@ from tests.doubles.scenes import load_scenario
 from tests.doubles.scene_variants import mirror, rename, shift
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # read-only: one per worker, its tests spread over the workers
 def planner():
     cmap = default_capability_map()
     return Planner(capability_for=lambda scene: cmap)

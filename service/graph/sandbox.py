@@ -30,6 +30,10 @@ runs one query at a time::
     wait <= timeout + grace         ◄──     {"columns", "rows", "truncated"} | {"refused"}
     past it: SIGKILL, new worker
 
+A new worker's first message says it is ready; a query waits for it (up to
+:data:`START_TIMEOUT_S`) before its time limit starts, so a worker started on a loaded
+machine does not eat into the query's time.
+
 Limits of the worker process (``resource.setrlimit``): address space ``memory_mb``,
 CPU seconds (reset before each query to the time used + the time limit + 1 s), file
 size 0 (``COPY ... TO`` cannot write a byte), and it works in an empty directory.
@@ -56,7 +60,7 @@ from typing import Any
 
 from service.errors import QueryRefused
 from service.graph.query_rules import check_text
-from service.graph.sandbox_worker import DEFAULT_MEMORY_MB, read_message, write_message
+from service.graph.sandbox_worker import DEFAULT_MEMORY_MB, READY, read_message, write_message
 
 #: Defaults of the limits.
 DEFAULT_MAX_BYTES = 8 * 1024 * 1024
@@ -65,6 +69,9 @@ DEFAULT_WORKERS = 2
 DEFAULT_MAX_STALENESS_S = 0.0
 #: Time a worker gets past the query's time limit before it is killed (s).
 KILL_GRACE_S = 0.25
+#: Time a new worker process gets to start (import the engine, set its limits), s; it
+#: does not count against a query's time limit.
+START_TIMEOUT_S = 60.0
 
 
 
@@ -77,6 +84,17 @@ class _Worker:
             stderr=subprocess.DEVNULL,
             start_new_session=True,
         )
+        self.started = False
+
+    def wait_started(self, deadline: float) -> None:
+        """Read the worker's first message (:data:`READY`), once; raises
+        ``TimeoutError`` past ``deadline``, ``EOFError`` when it ended first."""
+        if self.started:
+            return
+        assert self.proc.stdout is not None
+        if read_message(self.proc.stdout.fileno(), deadline) != READY:
+            raise ValueError("the query worker did not start properly")
+        self.started = True
 
     def ask(self, request: dict, deadline: float) -> dict:
         assert self.proc.stdin is not None and self.proc.stdout is not None
@@ -237,12 +255,18 @@ class QuerySandbox:
             w = self._idle.get(timeout=max(0.0, deadline - time.monotonic()))
         except queue.Empty:
             raise QueryRefused("every query worker is busy; try again") from None
+        try:
+            w.wait_started(time.monotonic() + START_TIMEOUT_S)
+        except (TimeoutError, EOFError, OSError, ValueError):
+            reason = w.death() or "a query worker process did not start"
+            self._retire(w)
+            raise QueryRefused(reason) from None
         request = {
             "path": str(path), "cypher": cypher, "params": params, "timeout_s": timeout_s,
             "row_limit": row_limit, "max_bytes": self.max_bytes,
         }
-        try:
-            answer = w.ask(request, max(deadline, time.monotonic() + 0.5) + KILL_GRACE_S)
+        try:  # the time limit runs from here: a worker's start does not count against it
+            answer = w.ask(request, time.monotonic() + timeout_s + KILL_GRACE_S)
         except TimeoutError:
             self._retire(w)
             raise QueryRefused(f"the query ran past the time limit of {timeout_s:g} s") from None

@@ -180,6 +180,10 @@ class _Engine:
         return {"columns": columns, "rows": rows, "truncated": truncated}
 
 
+#: The first message of a worker, once it is set up and waits for requests.
+READY = {"ready": True}
+
+
 def worker_main(memory_mb: int) -> None:
     """The worker loop: limits, an empty working directory, one request at a time."""
     os.nice(10)
@@ -192,6 +196,7 @@ def worker_main(memory_mb: int) -> None:
     engine = _Engine(memory_mb)
     out = sys.stdout.buffer
     fd = sys.stdin.fileno()
+    write_message(out, READY)
     while True:
         try:
             req = read_message(fd)

@@ -13,7 +13,9 @@ from service.domain.order import Order, OrderItem
 from service.errors import QueryRefused, ValidationError
 from service.graph import GraphStore
 from service.bench.store import synthetic_world_model
-from service.graph import readonly
+from service.graph import readonly, sandbox
+from service.graph.sandbox import DEFAULT_MAX_BYTES
+from service.graph.sandbox_worker import DEFAULT_MEMORY_MB
 from service.graph.readonly import GuardRefused, check_read_only, to_json, tokenize
 
 LONG_QUERY = (
@@ -268,6 +270,22 @@ def test_time_limit_cuts_a_long_query(store):
     with pytest.raises(ValidationError) as exc:
         store.operator.run("RETURN 1", timeout_s=math.inf)
     assert exc.value.field == "timeout_s"
+
+
+@pytest.mark.slow
+def test_a_worker_that_starts_slowly_does_not_use_up_the_time_limit(store, monkeypatch):
+    """A query worker that takes 1.5 s to start (a loaded machine) still gives a
+    query with a 1 s limit its whole second."""
+    real_popen = sandbox.subprocess.Popen
+
+    def slow_start(cmd, **kwargs):
+        delayed = [cmd[0], "-c", "import sys, time, runpy; time.sleep(1.5); sys.argv = sys.argv[:1] + "
+                   f"{cmd[3:]!r}; runpy.run_module('service.graph.sandbox_worker', run_name='__main__')"]
+        return real_popen(delayed, **kwargs)
+
+    monkeypatch.setattr(sandbox.subprocess, "Popen", slow_start)
+    store.operator.configure(workers=1, memory_mb=DEFAULT_MEMORY_MB, max_bytes=DEFAULT_MAX_BYTES)
+    assert store.operator.run("RETURN 41 + 1 AS n", timeout_s=1.0)["rows"] == [[42]]
 
 
 @pytest.mark.slow

@@ -17,7 +17,8 @@ cd "$(dirname "$0")/.."
 modules=(
     service.graph.readonly service.planning.stiffness service.planning.sequence
     service.planning.poses service.planning.neighbours service.planning.world_model
-    service.planning.feasibility service.execution.runner service.execution.pick
+    service.planning.feasibility service.planning.placement service.planning.pregrasp
+    service.execution.runner service.execution.pick
 )
 if [[ "${1:-}" == "--report" ]]; then
     shift

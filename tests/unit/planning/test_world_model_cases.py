@@ -9,6 +9,7 @@ Bin of scene_doc: 0.6 x 0.4 m, walls at x = +-0.3 m and y = +-0.2 m (bin frame).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import pytest
@@ -17,6 +18,7 @@ from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.config import DEFAULT_CONFIG
 from service.planning.world_model import ROBOT_NAME, build_world_model, top_clearance
+from spatial.footprint import rectangle
 from tests.doubles import UniformMap, scene_doc
 
 WALL = {"id": "wall-ec", "kind": "wall", "side": "+y"}
@@ -200,7 +202,7 @@ def test_top_grasp_nodes_carry_the_fingertip_placement(catalog):
     assert g.finger_clearance == 1.0
     assert g.finger_feasible is True and g.finger_contacts == () and g.finger_bound == ()
     assert g.finger_overlap == 0.0 and g.finger_opening == 0.0 and g.finger_rotation == 0.0
-    assert g.finger_yaw == pytest.approx(0.5 * 3.141592653589793)  # across the lemon's minor axis
+    assert g.finger_yaw == pytest.approx(0.5 * math.pi)  # across the lemon's minor axis
     assert g.pinned == 0
 
 
@@ -208,3 +210,39 @@ def test_top_grasp_node_near_a_wall_reports_the_fingertip_clearance(catalog):
     wm = wm_of(scene_doc([("o", "orange", 0.15, 0.0, 0.0)]), catalog)
     g = grasp(wm, "o:top")
     assert 0.0 < g.finger_clearance < 0.3 and g.finger_feasible is True
+
+
+def test_a_turned_object_near_a_wall_moves_along_its_own_axis(catalog):
+    # a lemon turned 60 degrees: its thumb-to-fingers axis points 150 degrees, half
+    # across the +y wall; the centred HIR's corner enters the wall
+    yaw, y = math.pi / 3, 0.135
+    axis = yaw + 0.5 * math.pi
+    assert rectangle(0.0, y, axis, DEFAULT_HAND.hir_length, DEFAULT_HAND.hir_width)[:, 1].max() > 0.2
+    wm = wm_of(scene_doc([("l", "lemon", 0.0, y, yaw)]), catalog)
+    g = grasp(wm, "l:top")
+    dx, dy = g.grasp_pose.x, g.grasp_pose.y - y
+    assert math.hypot(dx, dy) > 0.005
+    assert dx * math.sin(axis) - dy * math.cos(axis) == pytest.approx(0.0, abs=1e-12)  # along the axis
+    assert dy < 0.0  # away from the wall
+    hir = rectangle(g.grasp_pose.x, g.grasp_pose.y, axis, DEFAULT_HAND.hir_length, DEFAULT_HAND.hir_width)
+    assert hir[:, 1].max() == pytest.approx(0.2)  # just out of the wall
+    assert wm.neighbours == ()
+
+
+def test_the_neighbours_of_a_shifted_top_grasp_are_those_of_the_shifted_hir(catalog):
+    # the lemon's HIR moves 2.1 cm off the +y wall; an orange beside the lemon, 5 mm
+    # beyond the HIR's side, stays out of it
+    objs = [("l", "lemon", 0.1, 0.145, 0.0), ("o", "orange", 0.1 + 0.5 * DEFAULT_HAND.hir_width + 0.039 + 0.005, 0.12, 0.0)]
+    wm = wm_of(scene_doc(objs), catalog)
+    assert grasp(wm, "l:top").grasp_pose.y == pytest.approx(0.124)
+    assert [n for n in wm.neighbours if n.object_id == "l"] == []
+
+
+def test_what_is_not_above_the_objects_support_does_not_hinder(catalog):
+    # a lemon on a 5 cm table; a lemon on the floor beside the table reaches 5.5 cm,
+    # not above the table lemon's support and the margin; an orange (7.5 cm) does
+    table = dict(TABLE, edges=[])
+    low = wm_of(scene_doc([("l", "lemon", 0.12, 0.0, 0.0), ("f", "lemon", 0.12, 0.085, 0.0)], [table]), catalog)
+    assert [n.neighbour_id for n in low.neighbours if n.object_id == "l"] == []
+    high = wm_of(scene_doc([("l", "lemon", 0.12, 0.0, 0.0), ("f", "orange", 0.12, 0.085, 0.0)], [table]), catalog)
+    assert [n.neighbour_id for n in high.neighbours if n.object_id == "l"] == ["f"]

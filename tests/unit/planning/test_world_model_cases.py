@@ -17,6 +17,7 @@ import pytest
 from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.config import DEFAULT_CONFIG
+from service.planning.fingers.config import FingerPlannerConfig
 from service.planning.world_model import ROBOT_NAME, build_world_model, top_clearance
 from spatial.footprint import rectangle
 from tests.doubles import UniformMap, scene_doc
@@ -178,7 +179,7 @@ def test_an_edge_grasp_node_carries_its_path_and_its_own_neighbourhood(catalog):
     assert [(p.grasp_id, p.index) for p in g.path] == [(g.id, k) for k in range(len(g.path))]
     xs = [p.pose.x for p in g.path]
     assert xs == sorted(xs) and xs[0] > 0.12  # along +x, toward the edge
-    assert all(p.capability_index == pytest.approx(0.8) for p in g.path)
+    assert all(p.capability_index == pytest.approx(0.8) and 0.0 < p.reachability_index <= 1.0 for p in g.path)
     (n,) = wm.neighbours
     assert (n.object_id, n.neighbour_id, n.kind, n.grasp_id) == ("t", "wall+x", "wall", g.id)
     assert n.magnitude == pytest.approx(g.neighbourhood_mpv) and n.magnitude > 0
@@ -246,3 +247,26 @@ def test_what_is_not_above_the_objects_support_does_not_hinder(catalog):
     assert [n.neighbour_id for n in low.neighbours if n.object_id == "l"] == []
     high = wm_of(scene_doc([("l", "lemon", 0.12, 0.0, 0.0), ("f", "orange", 0.12, 0.085, 0.0)], [table]), catalog)
     assert [n.neighbour_id for n in high.neighbours if n.object_id == "l"] == ["f"]
+
+
+def test_a_hand_that_narrows_gets_narrower_openings_searched(catalog):
+    # a lemon between two oranges: the default fingertips touch one; 4 degrees narrower none
+    objs = [("l", "lemon", 0.0, 0.0, 0.0), ("o", "orange", 0.0, -0.11, 0.0), ("p", "orange", 0.0, 0.11, 0.0)]
+    g = grasp(wm_of(scene_doc(objs), catalog), "l:top")
+    assert g.finger_opening == 0.0 and g.finger_contacts == ("o",) and g.finger_overlap > 0.0
+    narrowing = dataclasses.replace(DEFAULT_HAND, min_opening_deg=-4.0)
+    wm = build_world_model(load_scene(scene_doc(objs), catalog), UniformMap(), narrowing, DEFAULT_CONFIG)
+    g = grasp(wm, "l:top")
+    assert g.finger_opening == -4.0 and g.finger_contacts == () and g.finger_overlap == 0.0
+    # the neighbours are the HIR's, whatever the fingertips do; both are objects
+    assert g.clutter_mpv == pytest.approx(g.neighbourhood_mpv) and g.clutter_mpv > 0.0
+
+
+@pytest.mark.parametrize(("limit", "turn_deg"), [("auto", 10.0), (0, 0.0), (None, 11.0)])
+def test_the_finger_configs_rotation_limit_bounds_the_hand_turn(catalog, limit, turn_deg):
+    # a cucumber whose centred thumb keeps 4 mm from the -y wall: turning gains clearance,
+    # up to 11 degrees; a cylinder may turn 10 degrees by its shape
+    config = dataclasses.replace(DEFAULT_CONFIG, fingers=FingerPlannerConfig(rotation_limit=limit))
+    g = grasp(wm_of(scene_doc([("c", "cucumber", 0.0, -0.12, 0.0)]), catalog, config), "c:top")
+    assert abs(g.finger_rotation) == pytest.approx(math.radians(turn_deg), abs=1e-12)
+    assert g.finger_feasible and 0.0 < g.finger_clearance < 0.0053

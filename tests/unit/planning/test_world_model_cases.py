@@ -270,3 +270,13 @@ def test_the_finger_configs_rotation_limit_bounds_the_hand_turn(catalog, limit, 
     g = grasp(wm_of(scene_doc([("c", "cucumber", 0.0, -0.12, 0.0)]), catalog, config), "c:top")
     assert abs(g.finger_rotation) == pytest.approx(math.radians(turn_deg), abs=1e-12)
     assert g.finger_feasible and 0.0 < g.finger_clearance < 0.0053
+
+
+@pytest.mark.parametrize(("beside", "x", "hinders"), [("lemon", 0.164, False), ("orange", 0.155, True)])
+def test_a_shifted_top_grasp_on_a_table_ignores_what_is_not_above_its_support(catalog, beside, x, hinders):
+    # a lemon on a 5 cm table at the +x wall: its grasp moves 2.1 cm off the wall; on the
+    # floor beside the table, in the moved HIR, a lemon (5.5 cm) or an orange (7.5 cm)
+    table = {"id": "table", "kind": "table", "pose": {"x": 0.25, "y": 0.0, "yaw": 0.0}, "size": [0.1, 0.2, 0.05], "edges": []}
+    wm = wm_of(scene_doc([("l", "lemon", 0.245, 0.0, 0.5 * math.pi), ("f", beside, x, 0.0, 0.0)], [table]), catalog)
+    assert grasp(wm, "l:top").grasp_pose.x == pytest.approx(0.224)
+    assert [n.neighbour_id for n in wm.neighbours if n.object_id == "l"] == (["f"] if hinders else [])

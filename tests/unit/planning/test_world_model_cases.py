@@ -280,3 +280,21 @@ def test_a_shifted_top_grasp_on_a_table_ignores_what_is_not_above_its_support(ca
     wm = wm_of(scene_doc([("l", "lemon", 0.245, 0.0, 0.5 * math.pi), ("f", beside, x, 0.0, 0.0)], [table]), catalog)
     assert grasp(wm, "l:top").grasp_pose.x == pytest.approx(0.224)
     assert [n.neighbour_id for n in wm.neighbours if n.object_id == "l"] == (["f"] if hinders else [])
+
+
+def test_a_neighbour_a_wall_holds_under_a_fingertip_pins_the_top_grasp(catalog):
+    # a cucumber between two oranges; the one toward the -y wall lies 1 cm from it and
+    # cannot give way under the fingertip that lands on it
+    objs = [("c", "cucumber", 0.0, -0.06, 0.0), ("o", "orange", 0.0, -0.151, 0.0), ("p", "orange", 0.0, 0.09, 0.0)]
+    wm = wm_of(scene_doc(objs), catalog)
+    g = grasp(wm, "c:top")
+    assert (g.pinned, g.finger_contacts, g.finger_bound) == (1, ("o",), ("o",))
+    assert grasp(wm, "p:top").pinned == 0
+
+
+def test_the_neighbours_of_top_and_edge_grasps_are_kept_together(catalog):
+    # a ticket on the table (its edge grasp's HIR meets the +x wall) and a lemon too near
+    # the +y wall for its top grasp to move off it
+    wm = wm_of(scene_doc([("t", "ticket", 0.12, -0.06, 0.0), ("l", "lemon", -0.1, 0.1475, 0.0)], [TABLE]), catalog)
+    assert [(n.object_id, n.neighbour_id, n.grasp_id) for n in wm.neighbours] == [
+        ("l", "wall+y", None), ("t", "wall+x", "t:edge:table:+x")]

@@ -181,6 +181,8 @@ def test_narrower_openings_come_first_nearest_the_default_first(catalog):
     # the step of the given openings; a bound off the grid stops before it
     assert openings_for(o, DEFAULT_HAND, (0.0, 3.0), min_opening_deg=-7.0) == (-3.0, -6.0, 0.0, 3.0)
     assert openings_for(o, DEFAULT_HAND, (0.0, 2.0), min_opening_deg=-3.0) == (-2.0, 0.0, 2.0)
+    # the step is the difference of the first two openings, wherever they start
+    assert openings_for(o, DEFAULT_HAND, (2.0, 4.0), min_opening_deg=-4.0) == (-2.0, -4.0, 2.0, 4.0)
     # one opening given: steps of 2 degrees
     assert openings_for(o, DEFAULT_HAND, (0.0,), min_opening_deg=-4.0) == (-2.0, -4.0, 0.0)
 

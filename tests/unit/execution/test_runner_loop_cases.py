@@ -137,8 +137,9 @@ def test_one_delivery_records_the_plan_the_choice_and_the_attempt():
     planner = Plans()
     o, rec = run(cell, planner)
     assert (o.state, o.step, o.reason) == ("completed", "done", None)
-    assert planner.calls == [{"types": ["apple"], "ranking": RunnerConfig().ranking, "depth": planner.calls[0]["depth"]}]
-    assert planner.calls[0]["depth"].bin_fill == 0.25  # the finger planner gets the depth view
+    (call,) = planner.calls
+    assert (call["types"], call["ranking"]) == (["apple"], RunnerConfig().ranking)
+    assert call["depth"].bin_fill == 0.25  # the finger planner gets the depth view
     (plan,) = rec.of("plan")
     assert plan == {"world_model_id": "wm-1", "ranked": [
         {"rank": 1, "object_id": "a", "grasp_type": "top", "score": 1.0, "stiffness": "low"}],

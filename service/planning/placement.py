@@ -8,7 +8,12 @@ Candidates: the hand's thumb-to-fingers axis starts across the object's minor ax
 (the paper's grasp); it turns about the approach axis by the rotations of
 :func:`service.planning.fingers.search.candidate_angles` (the initial and the mirrored
 hand, then 1-degree steps; any rotation for spheres and round ellipsoids, at most
-+-10 degrees for elongated shapes and boxes, :func:`rotation_limit_deg`), at every
++-10 degrees for elongated shapes and boxes, :func:`rotation_limit_deg`; the world
+model lets an elongated ellipsoid that fits the hand's aperture turn any way, so that
+the fingertips can go down beyond its rounded ends, but such a turn beyond the
+shape's +-10 degrees is a candidate only with every fingertip a finger width off the
+walls and tables: squeezed by its ends along a wall, the object is crushed or slips
+in the physics cell), at every
 metacarpal opening of ``openings_deg`` (the default pregrasp 0, wider by 2, 4, 6
 degrees, and narrower ones, negative, when the hand allows them and the object is
 narrow enough that the narrower fingertips still clear it).
@@ -175,13 +180,18 @@ def search_placement(
         tip_cost = np.zeros(tx.shape)
         tip_overlap = np.zeros(tx.shape)
     min_clear = clearance.min(axis=2)  # (L, K)
-    feasible = min_clear >= 0.0
+    # a turn beyond the shape's own limit (an elongated ellipsoid held by its ends) is
+    # a candidate only with every fingertip a finger width off the walls and tables
+    shape_limit = rotation_limit_deg(obj.entry.shape, obj.entry.dimensions)
+    beyond = np.abs(dev_deg) > (np.inf if shape_limit is None else shape_limit)  # (K,)
+    allowed = ~beyond[None, :] | (min_clear >= hand.finger_width)  # (L, K)
+    feasible = allowed & (min_clear >= 0.0)
     cost = tip_cost.sum(axis=2) + np.maximum(0.0, wall_margin - min_clear)
     flat_cost = np.where(feasible, cost, np.inf).ravel()
     if np.isfinite(flat_cost).any():
         k = int(np.argmin(flat_cost))
     else:
-        k = int(np.argmax(min_clear.ravel()))
+        k = int(np.argmax(np.where(allowed, min_clear, -np.inf).ravel()))
     lvl, cand = divmod(k, len(rot))
     contacts: list[str] = []
     walled: list[str] = []

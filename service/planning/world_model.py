@@ -122,7 +122,7 @@ def build_world_model(
             placements[o.id] = search_placement(
                 o, obstacles, hand, base_yaw=axis, centre=centre,
                 openings_deg=openings_for(o, hand, config.fingers.openings_deg, hand.min_opening_deg),
-                limit_deg=limit_for(config.fingers, o.entry.shape, o.entry.dimensions),
+                limit_deg=limit_for(config.fingers, o.entry.shape, o.entry.dimensions, hand.max_aperture),
             )
         if centre != (o.x, o.y):
             centres[o.id] = centre

@@ -34,13 +34,19 @@ def rotation_limit_deg(
     *,
     elongated_limit_deg: int = ELONGATED_LIMIT_DEG,
     ellipsoid_round_ratio: float = ELLIPSOID_ROUND_RATIO,
+    max_aperture: float | None = None,
 ) -> int | None:
     """Largest hand rotation (whole deg) away from the initial or mirrored grasp; None: any.
 
     Spheres: any. Cylinders and boxes: ``elongated_limit_deg`` (fingers must not align
     with the major axis, which would not give a force-closure grasp). Ellipsoids:
     like elongated shapes when ``max(length, width) / min(length, width)`` exceeds
-    ``ellipsoid_round_ratio`` (a mango, a lemon), otherwise (nearly round) any.
+    ``ellipsoid_round_ratio`` (a mango, a lemon), otherwise (nearly round) any; an
+    elongated ellipsoid whose length fits the hand's ``max_aperture`` (m; None: not
+    known) may also be turned any way: the thumb and the fingers then close on its
+    rounded ends, which curve toward each other like a round object's sides (an
+    antipodal pinch along the major axis), so the fingers can go down into the
+    gaps beyond the ends of objects packed side by side.
     """
     check_shape(shape)
     if shape == "sphere":
@@ -49,15 +55,22 @@ def rotation_limit_deg(
         return int(elongated_limit_deg)
     length, width = float(dimensions[0]), float(dimensions[1])
     ratio = max(length, width) / min(length, width)
-    return int(elongated_limit_deg) if ratio > ellipsoid_round_ratio else None
+    if ratio <= ellipsoid_round_ratio:
+        return None
+    if max_aperture is not None and max(length, width) <= float(max_aperture):
+        return None
+    return int(elongated_limit_deg)
 
 
-def limit_for(config: FingerPlannerConfig, shape: str, dimensions: tuple[float, float, float]) -> int | None:
-    """The rotation limit (whole deg, None: any) that ``config`` sets for a shape."""
+def limit_for(
+    config: FingerPlannerConfig, shape: str, dimensions: tuple[float, float, float], max_aperture: float | None = None
+) -> int | None:
+    """The rotation limit (whole deg, None: any) that ``config`` sets for a shape
+    (``max_aperture``: the hand's, m, see :func:`rotation_limit_deg`)."""
     if config.rotation_limit == "auto":
         return rotation_limit_deg(
             shape, dimensions, elongated_limit_deg=config.elongated_limit_deg,
-            ellipsoid_round_ratio=config.ellipsoid_round_ratio,
+            ellipsoid_round_ratio=config.ellipsoid_round_ratio, max_aperture=max_aperture,
         )
     return None if config.rotation_limit is None else int(config.rotation_limit)
 

@@ -180,9 +180,9 @@ def search_placement(
         tip_cost = np.zeros(tx.shape)
         tip_overlap = np.zeros(tx.shape)
     min_clear = clearance.min(axis=2)  # (L, K)
-    # a turn beyond the shape's own limit (an elongated ellipsoid held by its ends) is
-    # a candidate only with every fingertip a finger width off the walls and tables
-    shape_limit = rotation_limit_deg(obj.entry.shape, obj.entry.dimensions)
+    # a turn of an elongated ellipsoid beyond its shape's own limit (held by its rounded
+    # ends) is a candidate only with every fingertip a finger width off the walls and tables
+    shape_limit = rotation_limit_deg(obj.entry.shape, obj.entry.dimensions) if obj.entry.shape == "ellipsoid" else None
     beyond = np.abs(dev_deg) > (np.inf if shape_limit is None else shape_limit)  # (K,)
     allowed = ~beyond[None, :] | (min_clear >= hand.finger_width)  # (L, K)
     feasible = allowed & (min_clear >= 0.0)

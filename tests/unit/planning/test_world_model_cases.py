@@ -250,12 +250,14 @@ def test_what_is_not_above_the_objects_support_does_not_hinder(catalog):
 
 
 def test_a_hand_that_narrows_gets_narrower_openings_searched(catalog):
-    # a lemon between two oranges: the default fingertips touch one; 4 degrees narrower none
+    # a lemon between two oranges, the hand not turned: the default fingertips touch one;
+    # 4 degrees narrower none
+    unturned = dataclasses.replace(DEFAULT_CONFIG, fingers=FingerPlannerConfig(rotation_limit=0))
     objs = [("l", "lemon", 0.0, 0.0, 0.0), ("o", "orange", 0.0, -0.11, 0.0), ("p", "orange", 0.0, 0.11, 0.0)]
-    g = grasp(wm_of(scene_doc(objs), catalog), "l:top")
+    g = grasp(wm_of(scene_doc(objs), catalog, unturned), "l:top")
     assert g.finger_opening == 0.0 and g.finger_contacts == ("o",) and g.finger_overlap > 0.0
     narrowing = dataclasses.replace(DEFAULT_HAND, min_opening_deg=-4.0)
-    wm = build_world_model(load_scene(scene_doc(objs), catalog), UniformMap(), narrowing, DEFAULT_CONFIG)
+    wm = build_world_model(load_scene(scene_doc(objs), catalog), UniformMap(), narrowing, unturned)
     g = grasp(wm, "l:top")
     assert g.finger_opening == -4.0 and g.finger_contacts == () and g.finger_overlap == 0.0
     # the neighbours are the HIR's, whatever the fingertips do; both are objects

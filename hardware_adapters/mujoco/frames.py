@@ -16,7 +16,6 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from matplotlib.figure import Figure
 import numpy as np
 
 from hardware_adapters.camera import Intrinsics
@@ -85,6 +84,8 @@ class FrameRecorder:
         frames = self.attempts[index]
         number = (index if index >= 0 else len(self.attempts) + index) + 1 + self.dropped
         n = len(frames)
+        from matplotlib.figure import Figure  # drawing only: matplotlib costs 0.5 s to import
+
         fig = Figure(figsize=(1.9 * n, 3.4))  # Agg canvas, no pyplot state
         axes = fig.subplots(2, n, squeeze=False)
         ranges = [(float(np.nanmin(v)), float(np.nanmax(v)))

@@ -169,7 +169,7 @@ class ServiceParts:
         """Stop the order service, close the cell and the store (each even if another fails)."""
         try:
             self.map_jobs.close()
-            self.orders.stop(timeout=2.0)  # the rest of the shutdown fits in 5 s
+            self.orders.stop(timeout=1.0)  # an attempt cut short is recovered at the next start; the rest of the shutdown fits in 5 s
         finally:
             try:
                 self.cell.close()

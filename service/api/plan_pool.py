@@ -233,5 +233,8 @@ class PlanPool:
         pool.shutdown(wait=False, cancel_futures=True)
         for proc in processes:
             proc.terminate()
+        deadline = time.monotonic() + 1.0
         for proc in processes:
-            proc.join(2.0)
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()

@@ -262,10 +262,10 @@ class PalmCheck:
         """
         C = palm_corners(T_bin_tcp, self.hand)
         ok = np.ones(C.shape[:-2], bool)
+        above = (C[..., 2] - self.top).min(axis=-1)  # the same for every wall
         for w in self.walls:
             u = ((C[..., :2] - np.asarray(w.point, float)) @ np.asarray(w.inward, float)).min(axis=-1)
-            v = (C[..., 2] - self.top).min(axis=-1)
-            near = ok & (np.maximum(u, v) < self.clearance)
+            near = ok & (np.maximum(u, above) < self.clearance)
             if near.any():
                 ok[near] = wall_clearance(C[near], w.point, w.inward, self.top) >= self.clearance
         return ok

@@ -7,7 +7,11 @@ test modules import them from there, never from one another.
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -25,6 +29,27 @@ def catalog():
 def planner():
     """The planner with the shipped capability maps and no store (plans are not kept)."""
     return Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=None)
+
+
+#: A RAM-backed folder for the tests' temporary files (``tmp_path``, the servers' data
+#: directories), used when it has :data:`RAM_TMP_MIN_FREE` bytes free: a Kùzu store
+#: syncs its file on every commit, which on a disk costs more wall time than the test's
+#: own work. ``--basetemp`` or ``PYTEST_DEBUG_TEMPROOT`` choose another place.
+RAM_TMP = Path("/dev/shm")
+RAM_TMP_MIN_FREE = 4 << 30
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Temporary files in :data:`RAM_TMP` where it has room (pyproject's
+    ``tmp_path_retention_policy`` removes those of each passing test after it)."""
+    if config.option.basetemp or os.environ.get("PYTEST_DEBUG_TEMPROOT"):
+        return
+    try:
+        room = RAM_TMP.is_dir() and os.access(RAM_TMP, os.W_OK) and shutil.disk_usage(RAM_TMP).free >= RAM_TMP_MIN_FREE
+    except OSError:
+        room = False
+    if room:
+        tempfile.tempdir = str(RAM_TMP)
 
 
 #: Session-scoped fixtures that are processes shared by several test modules, and the

@@ -19,6 +19,7 @@ def plan_json(capsys, *args):
     return json.loads(capsys.readouterr().out)
 
 
+@pytest.mark.slow
 def test_plan_json_follows_the_plan_format(tmp_path, capsys):
     p = plan_json(capsys, str(scenario_path("exp1-wall")), "--data-dir", str(tmp_path))
     assert {"plan_id", "world_model_id", "ranked", "rejected", "timing_ms"} <= set(p)
@@ -34,6 +35,7 @@ def test_plan_json_follows_the_plan_format(tmp_path, capsys):
     assert top["path"] == []  # a top grasp has no path
 
 
+@pytest.mark.slow
 def test_walls_do_not_count_as_clutter_for_the_stiffness(tmp_path, capsys):
     """exp1-wall: the cucumber lies alone against the wall. The wall is in its top
     grasp's neighbourhood (MPV > 0) but no stiffness pushes a wall aside, so the
@@ -57,6 +59,7 @@ def test_plan_options_order_remove_ranking(tmp_path, capsys):
     assert "banana-1" in table and "path_blocked by banana-1" in table
 
 
+@pytest.mark.slow
 def test_plan_of_the_full_bin_has_finger_plans(tmp_path, capsys):
     p = plan_json(capsys, str(scenario_path("exp2-clutter")), "--ranking", "paper", "--data-dir", str(tmp_path))
     assert p["bin_fill"] >= 0.8
@@ -68,6 +71,7 @@ def test_plan_of_the_full_bin_has_finger_plans(tmp_path, capsys):
     assert all(len(fp["fingertips"]) == 3 and fp["time_ms"] >= 0 for fp in fps)
 
 
+@pytest.mark.slow
 def test_plan_through_the_simulated_camera_lists_what_was_seen(tmp_path, capsys):
     p = plan_json(capsys, str(scenario_path("exp3-seed0")), "--camera", "sim", "--data-dir", str(tmp_path))
     truth = load_scenario("exp3-seed0")["objects"]
@@ -107,12 +111,14 @@ def test_unreadable_scene_file(tmp_path, capsys):
     assert main(["plan", str(tmp_path / "missing.json"), "--data-dir", str(tmp_path / "d")]) == 2
 
 
+@pytest.mark.slow
 def test_render_writes_the_pictures(tmp_path, capsys):
     assert main(["render", str(scenario_path("exp2-uncertainty")), "--out", str(tmp_path)]) == 0
     names = {p.name for p in tmp_path.iterdir()}
     assert {"depth.png", "segmentation.png", "rgb.png", "fingers.png"} <= names
 
 
+@pytest.mark.slow
 def test_depth_views_are_cached_by_the_planner_that_owns_them(tmp_path, catalog):
     from service.domain.scene import load_scene
     from service.pipeline import DepthViewCache

@@ -134,6 +134,7 @@ def test_build_command_reproduces_the_shipped_cells(cmap, tmp_path):
     assert np.abs(coarse.capability_table[ids_c] - cmap.capability_table[flat_s]).max() <= 1.5 / 255
 
 
+@pytest.mark.slow
 def test_reachable_cells_have_ik_solutions(cmap, kin):
     rng = np.random.default_rng(1)
     vi, di = np.nonzero(cmap.reachable_table)
@@ -251,6 +252,7 @@ def test_best_approach_is_the_closest_reachable_direction(cmap):
 
 
 # ---------------------------------------------------------------------- building, hashing, storage
+@pytest.mark.slow
 def test_far_from_the_shoulder_is_unreachable(kin):
     # a small map around a point 1.3 m from the shoulder
     S = kin.shoulder

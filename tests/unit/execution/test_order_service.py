@@ -37,6 +37,7 @@ def wait_until(predicate, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.slow
 def test_a_queued_order_is_cancelled_at_once_and_never_runs(gated):
     service, cell, gate, store = gated
     first = service.submit([{"type": "apple", "quantity": 1}]).to_dict()

@@ -43,6 +43,7 @@ class FlakyCamera:
         self.camera.close()
 
 
+@pytest.mark.slow
 def test_exp1_edge_delivers_banana_then_ticket_by_edge_grasp(tmp_path):
     summary = run_demo(load_scenario("exp1-edge"), data_dir=str(tmp_path), log=lambda s: None)
     assert summary["state"] == "completed"
@@ -77,6 +78,7 @@ def test_exp2_clutter_delivers_mangoes_from_the_full_bin(planner, catalog):
     assert sum(delivered) > len(delivered)  # more than one mango per order on average
 
 
+@pytest.mark.slow
 def test_order_ends_after_three_attempts_per_item(planner, catalog):
     # a hand whose every command times out: every attempt fails
     o, rec, cell = run(planner, catalog, "exp2-uncertainty", adapters={"hand": {"adapter": "sim", "fault_rate": 1.0}})
@@ -102,6 +104,7 @@ def test_a_camera_that_never_answers_ends_the_order_with_a_reason(planner, catal
 
 
 @pytest.mark.parametrize("fault", ["unreachable", "motion"])
+@pytest.mark.slow
 def test_arm_faults_count_as_failed_attempts_and_the_order_goes_on(planner, catalog, fault):
     o, rec, _ = run(planner, catalog, "exp2-uncertainty", adapters={"arm": {"adapter": "sim", "fail_next": [fault]}})
     assert o["state"] == "completed"
@@ -109,6 +112,7 @@ def test_arm_faults_count_as_failed_attempts_and_the_order_goes_on(planner, cata
     assert o["items"][0]["attempts"] == 2
 
 
+@pytest.mark.slow
 def test_a_hand_timeout_is_survived(planner, catalog):
     o, rec, _ = run(planner, catalog, "exp2-uncertainty", adapters={"hand": {"adapter": "sim", "fail_next": ["timeout"]}})
     assert o["state"] == "completed"
@@ -136,6 +140,7 @@ def test_every_attempt_is_in_the_graph_tied_to_its_grasp_and_snapshot(tmp_path):
         assert all(e["ts"] > 0 for e in store.orders.events(summary["order_id"]))
 
 
+@pytest.mark.slow
 def test_cancel_request_stops_before_the_next_attempt(planner, catalog):
     doc = load_scenario("exp2-clutter")
     scene = load_scene(doc, catalog)
@@ -152,6 +157,7 @@ def test_cancel_request_stops_before_the_next_attempt(planner, catalog):
     assert o.state == "queued" and o.attempts == () and o.pending() == o.items  # the input is a value: unchanged
 
 
+@pytest.mark.slow
 def test_demo_cli_prints_a_json_summary_and_narrates_on_stderr(tmp_path, capsys):
     import json
 
@@ -228,6 +234,7 @@ def test_a_damaged_item_is_not_delivered_and_not_retried(planner, catalog):
     assert [d["step"] for k, d in rec.events if k == "step"].count("deliver") == 0
 
 
+@pytest.mark.slow
 def test_after_a_damaged_item_the_order_goes_on_with_the_next(planner, catalog):
     o, _, cell = scripted_run(planner, catalog, "exp1-edge", ["damaged", "delivered"])
     assert [it["state"] for it in o["items"]] == ["damaged", "delivered"]
@@ -236,6 +243,7 @@ def test_after_a_damaged_item_the_order_goes_on_with_the_next(planner, catalog):
     assert [b.type for b in cell.world.delivered] == [o["items"][1]["type"]]
 
 
+@pytest.mark.slow
 def test_a_retry_prefers_a_grasp_that_has_not_failed_at_the_same_place(planner, catalog):
     # exp1-wall: the cucumber has a wall grasp (ranked first) and a top grasp; nothing
     # moves when a grasp misses, so the next perception finds it where it was
@@ -254,6 +262,7 @@ def test_a_retry_prefers_a_grasp_that_has_not_failed_at_the_same_place(planner, 
     assert o["state"] == "failed" and o["reason"] == "3 failed attempts"
 
 
+@pytest.mark.slow
 def test_attempts_are_counted_per_item_and_an_only_option_is_tried_again(planner, catalog):
     o, _, _ = scripted_run(planner, catalog, "exp1-wall", ["missed", "delivered", "missed"], order=["cucumber", "apple"])
     assert [(a["object_id"], a["grasp_type"], a["outcome"]) for a in o["attempts"]] == [
@@ -265,6 +274,7 @@ def test_attempts_are_counted_per_item_and_an_only_option_is_tried_again(planner
     assert o["items"][0]["object_id"] == "cucumber-1" and o["items"][0]["grasp_type"] == "top"
 
 
+@pytest.mark.slow
 def test_an_execution_fault_counts_as_an_attempt_and_the_hand_is_recovered(planner, catalog):
     o, rec, cell = scripted_run(planner, catalog, "exp2-uncertainty", [HandTimeout("no answer in 2 s"), "delivered"])
     assert o["state"] == "completed"
@@ -283,6 +293,7 @@ def test_a_fixed_stiffness_overrides_the_plan(planner, catalog):
     assert cell.picks.commands[0].stiffness == pytest.approx(planner.hand.stiffness_value("high"))
 
 
+@pytest.mark.slow
 def test_max_attempts_is_configurable(planner, catalog):
     o, _, cell = scripted_run(planner, catalog, "exp2-uncertainty", ["missed"], config=RunnerConfig(max_attempts=2))
     assert len(cell.picks.commands) == 2
@@ -359,6 +370,7 @@ def test_the_events_of_one_delivery(planner, catalog):
     assert o["step"] == "done" and o["updated_at"] > 0
 
 
+@pytest.mark.slow
 def test_the_iteration_limit_ends_the_order(planner, catalog):
     o, rec, cell = scripted_run(planner, catalog, "exp2-uncertainty", ["missed"],
                                 config=RunnerConfig(max_iterations=2, max_attempts=5))
@@ -379,6 +391,7 @@ def test_a_cancel_request_in_the_order_stops_it_before_an_attempt(planner, catal
     assert not cell.picks.commands and o["items"][0]["state"] == "pending"
 
 
+@pytest.mark.slow
 def test_the_reason_of_a_failed_order_lists_each_item_reason_once(planner, catalog):
     # exp1-edge: banana then ticket; the first is damaged, the other misses and, its only
     # grasp having failed unchanged in an unchanged bin, is not tried again
@@ -387,6 +400,7 @@ def test_the_reason_of_a_failed_order_lists_each_item_reason_once(planner, catal
     assert o["reason"] == "damaged; no untried grasp left"
 
 
+@pytest.mark.slow
 def test_camera_faults_must_be_consecutive_to_end_the_order(planner, catalog):
     doc = load_scenario("exp2-uncertainty")
     cell = scripted_cell(load_scene(doc, catalog), ["missed", "missed", "delivered"])
@@ -412,6 +426,7 @@ def test_camera_faults_must_be_consecutive_to_end_the_order(planner, catalog):
     assert (o["state"], o["reason"]) == ("failed", "camera unavailable") and not o["attempts"]
 
 
+@pytest.mark.slow
 def test_a_delivery_clears_the_memory_of_failed_grasps(planner, catalog):
     # exp1-top: the cucumber's top grasp ranks first, the mango's second, the cucumber's
     # wall grasp after them. The cucumber top grasp fails; the mango is delivered, which
@@ -423,6 +438,7 @@ def test_a_delivery_clears_the_memory_of_failed_grasps(planner, catalog):
     assert o["state"] == "completed"
 
 
+@pytest.mark.slow
 def test_an_attempt_records_the_finger_plan_of_a_full_bin(planner, catalog):
     o, _, _ = scripted_run(planner, catalog, "exp2-clutter", ["delivered"], order=["mango"])
     [a] = o["attempts"]

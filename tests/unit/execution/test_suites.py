@@ -12,6 +12,7 @@ from service.scenegen import floor_coverage
 
 
 @pytest.mark.parametrize("suite", SUITE_NAMES)
+@pytest.mark.slow
 def test_same_seed_same_bin_and_a_valid_order(suite, catalog):
     a, b = suite_bin(suite, 3, catalog), suite_bin(suite, 3, catalog)
     assert a == b

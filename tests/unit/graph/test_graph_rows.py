@@ -98,6 +98,7 @@ def _everything(store: GraphStore, sid: str) -> tuple:
     )
 
 
+@pytest.mark.slow
 def test_a_reordered_return_reads_the_same(tmp_path, catalog, monkeypatch):
     with GraphStore(tmp_path / "plain.kuzu") as s:
         sid = _fill(s, catalog)
@@ -138,6 +139,7 @@ else:
 """
 
 
+@pytest.mark.slow
 def test_another_process_cannot_open_an_open_store(tmp_path):
     path = tmp_path / "graph.kuzu"
     with GraphStore(path):

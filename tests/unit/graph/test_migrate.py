@@ -45,6 +45,7 @@ def _backups(tmp_path):
     return sorted(p for p in tmp_path.iterdir() if p.name.endswith(".bak"))
 
 
+@pytest.mark.slow
 def test_orders_catalog_and_attempts_are_carried_over(tmp_path, catalog):
     path = tmp_path / "graph.kuzu"
     old = _old_layout(path, catalog)
@@ -78,6 +79,7 @@ def test_orders_catalog_and_attempts_are_carried_over(tmp_path, catalog):
         old_db.close()
 
 
+@pytest.mark.slow
 def test_a_carried_over_store_opens_again_without_migrating(tmp_path, catalog):
     path = tmp_path / "graph.kuzu"
     _old_layout(path, catalog)
@@ -89,6 +91,7 @@ def test_a_carried_over_store_opens_again_without_migrating(tmp_path, catalog):
     assert len(_backups(tmp_path)) == 1
 
 
+@pytest.mark.slow
 def test_a_migration_that_fails_leaves_the_file_as_it_was(tmp_path, catalog):
     path = tmp_path / "graph.kuzu"
     # a column this layout cannot read: text where a number belongs

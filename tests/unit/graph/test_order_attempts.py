@@ -53,6 +53,7 @@ def test_an_order_comes_back_with_its_attempt_and_the_attempt_event(store):
     assert [o.attempts for o in store.orders.list()] == [(attempt,)]
 
 
+@pytest.mark.slow
 def test_a_failure_between_the_writes_leaves_neither_the_order_update_nor_the_attempt(store, monkeypatch):
     order = store.orders.save(_running())
     db = store.database
@@ -97,6 +98,7 @@ _KILLED_BETWEEN_WRITES = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_kill_9_between_the_writes_leaves_neither_after_a_restart(tmp_path):
     path = tmp_path / "graph.kuzu"
     proc = subprocess.run([sys.executable, "-c", _KILLED_BETWEEN_WRITES, str(path)], timeout=120)

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from service.domain.order import Order
 from service.graph import GraphStore
+
+pytestmark = pytest.mark.slow  # a query worker process and a wait of the staleness bound each
 
 
 def _orders(store: GraphStore) -> int:

@@ -57,6 +57,7 @@ def _comparable(view: dict) -> dict:
     return out
 
 
+@pytest.mark.slow
 def test_a_snapshot_written_behind_reads_back_as_a_synchronous_save(tmp_path, catalog) -> None:
     wm = every_kind_world_model()
     with GraphStore(tmp_path / "a" / "graph.kuzu") as now, GraphStore(tmp_path / "b" / "graph.kuzu") as later:

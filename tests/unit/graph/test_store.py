@@ -109,6 +109,7 @@ def state(store: GraphStore) -> tuple:
 # -- schema and lifecycle -------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_schema_is_idempotent_and_complete(tmp_path, catalog):
     assert all(" IF NOT EXISTS " in stmt for stmt in graph_schema.statements())
     path = database_path(tmp_path / "d")
@@ -359,6 +360,7 @@ def test_robot_sees_objects_at_their_pose_in_the_robot_frame(store):
         np.testing.assert_allclose([got["roll"], got["pitch"], got["yaw"]], rpy_from_matrix(T[:3, :3]), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_snapshots_with_the_same_object_ids_coexist(store):
     a, b = hand_world_model("wm-a"), hand_world_model("wm-b", shift=0.01)
     store.snapshots.save(a)
@@ -411,6 +413,7 @@ def test_unknown_and_duplicate_snapshots(store):
             call("wm-none")
 
 
+@pytest.mark.slow
 def test_retention_keeps_the_newest(tmp_path, catalog):
     with GraphStore(tmp_path / "g.kuzu", retention=3) as s:
         s.catalog.seed(catalog.values())
@@ -443,6 +446,7 @@ def test_retention_deletes_in_batches_of_a_twentieth(tmp_path, catalog):
         assert s.snapshots.ids()[0] == "wm-6" and s.snapshots.ids()[-1] == "wm-45"
 
 
+@pytest.mark.slow
 def test_retention_keeps_snapshots_of_unfinished_orders(tmp_path, catalog):
     with GraphStore(tmp_path / "g.kuzu", retention=2) as s:
         s.catalog.seed(catalog.values())
@@ -477,6 +481,7 @@ def test_retention_pins_survive_reopening(tmp_path, catalog):
         assert s.snapshots.ids() == ["wm-0", "wm-2"]
 
 
+@pytest.mark.slow
 def test_failed_validation_stores_nothing(store):
     store.snapshots.save(hand_world_model("wm-0"))
     before = state(store)
@@ -503,6 +508,7 @@ def test_failed_validation_stores_nothing(store):
     assert store.snapshots.ids() == ["wm-0"]
 
 
+@pytest.mark.slow
 def test_a_failure_inside_the_transaction_stores_nothing(store, monkeypatch):
     store.snapshots.save(hand_world_model("wm-0"))
     before = state(store)
@@ -618,6 +624,7 @@ def test_events_have_monotonic_seq_per_order(store):
         store.orders.append_event("o-1", "k", {"x": math.nan})
 
 
+@pytest.mark.slow
 def test_attempts_are_tied_to_order_grasp_and_snapshot(store):
     wm = hand_world_model()
     store.snapshots.save(wm)
@@ -690,6 +697,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_committed_writes_survive_a_kill(tmp_path):
     path = tmp_path / "graph.kuzu"
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True)

@@ -134,6 +134,7 @@ def test_branch_flips_reach_the_same_pose(kin):
         assert ep.max() < 1e-12 and er.max() < 1e-6, name
 
 
+@pytest.mark.slow
 def test_ik_round_trip_random_reachable_poses(kin):
     q = random_q(kin, 400, 6)
     T = kin.fk(q)

@@ -85,6 +85,7 @@ def test_adapters_satisfy_the_protocols():
     assert centre == pytest.approx(0.9 - 0.072, abs=0.01)  # camera 0.9 m above the floor, apple top
 
 
+@pytest.mark.slow
 def test_top_grasp_of_a_lone_apple_delivers_and_is_deterministic():
     outs = []
     for _ in range(2):
@@ -98,6 +99,7 @@ def test_top_grasp_of_a_lone_apple_delivers_and_is_deterministic():
     assert outs[0] == outs[1]
 
 
+@pytest.mark.slow
 def test_fragile_object_is_damaged_when_the_squeeze_exceeds_its_max_force():
     world = _lone(_apple(max_force=5.0))
     arm = MujocoArm(world, friction={"apple": 0.6})

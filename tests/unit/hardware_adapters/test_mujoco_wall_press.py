@@ -4,10 +4,13 @@ slide reach their targets (the palm clears the wall top)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from service.domain.scene import load_scene
 from service.execution.cell import build_mujoco_cell
 from tests.doubles import load_scenario
+
+pytestmark = pytest.mark.slow  # a planned slide in the physics
 
 
 def test_the_planned_wall_slide_presses_where_it_is_sent(planner, catalog):

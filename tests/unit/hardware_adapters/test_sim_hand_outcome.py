@@ -457,6 +457,7 @@ def test_edge_slide_shoves_the_banana_off_the_table(catalog):
     assert banana.x > 0.22 and banana.z < 0.03  # fell to the floor past the edge
 
 
+@pytest.mark.slow
 def test_edge_slide_too_short_or_too_long_fails(catalog):
     for overhang in (0.005, 0.053):  # 5 mm overhang; centre past the edge
         w = edge_world(catalog, remove=("banana-1",))

@@ -71,6 +71,7 @@ def test_generator_options_and_bad_arguments(catalog):
 
 
 @pytest.mark.parametrize("seed", [11, 12, 13])
+@pytest.mark.slow
 def test_perception_recovers_types_and_poses_on_generated_bins(seed, catalog, detector):
     truth, world, cam, frame = _capture(generate_bin(seed), catalog, seed=seed)
     p = detector.detect(frame, CellSpec.from_scene(truth), catalog)
@@ -121,6 +122,7 @@ def test_without_the_stage_the_score_is_the_detectors(catalog, detector):
     assert apple.vision_score > 0.8
 
 
+@pytest.mark.slow
 def test_learned_background_works_like_the_rendered_one(catalog):
     doc = generate_bin(21)
     truth, world, cam, _ = _capture(doc, catalog, seed=5)
@@ -223,6 +225,7 @@ def test_fill_counts_gaps_narrower_than_the_disk():
     assert finger_disk_px(577.0, 0.9, 0.022) == 15
 
 
+@pytest.mark.slow
 def test_bin_fill_empty_vs_full(catalog):
     truth, world, cam, frame = _capture(load_scenario("exp2-clutter"), catalog)
     cell = CellSpec.from_scene(truth)
@@ -334,6 +337,7 @@ def test_a_type_without_a_reference_colour_does_not_steal_matches(catalog):
 # --------------------------------------------------------------------------- independence of the simulator
 
 
+@pytest.mark.slow
 def test_perception_does_not_import_the_simulator():
     import subprocess
     import sys
@@ -354,6 +358,7 @@ def test_a_detector_without_an_empty_bin_reference_is_refused(catalog):
         DepthDetector().detect(frame, CellSpec.from_scene(truth), catalog)
 
 
+@pytest.mark.slow
 def test_the_background_source_is_asked_once_per_camera_pose(catalog):
     truth, _, cam, frame = _capture(load_scenario("exp1-top"), catalog)
     cell = CellSpec.from_scene(truth)
@@ -389,6 +394,7 @@ def test_position_sigma_grows_with_what_the_segment_misses(catalog, detector):
     assert holes > full
 
 
+@pytest.mark.slow
 def test_perceived_objects_carry_a_position_sigma_and_an_image_score(catalog, detector):
     truth, world, cam, frame = _capture(generate_bin(1003), catalog, seed=1)
     p = detector.detect(frame, CellSpec.from_scene(truth), catalog)
@@ -428,6 +434,7 @@ def test_the_position_sigma_reaches_the_stiffness_tree(catalog):
     assert {e.stiffness["factors"]["uncertainty"] for e in sure.ranked} != {"high"}
 
 
+@pytest.mark.slow
 def test_white_balance_undoes_the_colour_cast_of_the_sensor_model(catalog, detector):
     from service.perception.background import cell_geometry
 

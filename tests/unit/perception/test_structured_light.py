@@ -99,6 +99,7 @@ def test_steep_dark_and_glossy_surfaces_lose_returns():
     assert plain < 0.01
 
 
+@pytest.mark.slow
 def test_rgb_gets_exposure_noise_and_a_warm_cast():
     out = apply_structured_light(_plane(grey=120), K, seed=5)
     mean = out.rgb.reshape(-1, 3).mean(axis=0)

@@ -137,6 +137,7 @@ def test_book_and_mango_order_on_a_generated_bin_delivers_the_book_after_the_way
     assert [c["grasp_type"] for c in chosen] == [a.grasp_type for a in order.attempts]
 
 
+@pytest.mark.slow
 def test_a_book_blocks_the_only_grasp_of_a_cucumber(planner, catalog):
     # the cucumber lies along the -y wall (its top grasp's fingertips land on the wall);
     # its wall grasp toward +y is blocked by the book
@@ -157,6 +158,7 @@ def test_a_book_blocks_the_only_grasp_of_a_cucumber(planner, catalog):
     assert [d["outcome"] for d in rec.of("pregrasp")] == ["pushed"]
 
 
+@pytest.mark.slow
 def test_a_mango_pinned_against_a_wall_by_its_neighbours_is_pushed_free_and_delivered(planner, catalog):
     doc = _doc("pinned-mango", [
         ("mango-1", "mango", 0.0, -0.185 + 0.0425 + 0.002, 0.0),

@@ -12,6 +12,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from service.capability import CapabilityMaps, CapabilityResolver
 from service.domain.hand import DEFAULT_HAND
@@ -66,6 +67,7 @@ def test_an_orange_in_a_corner_is_pushed_diagonally_out_of_it(planner, catalog):
     assert "wall-x" in push["pregrasp_action"]["reason"] and "wall-y" in push["pregrasp_action"]["reason"]
 
 
+@pytest.mark.slow
 def test_a_push_shoves_the_light_neighbour_ahead_of_it_and_the_mango_is_delivered(planner, catalog):
     # a mango along the -y wall, an apple right in front of it (toward +y): the push's
     # swept footprint meets the apple, which has room to move ahead of it

@@ -20,6 +20,7 @@ import hmac
 import json
 import logging
 import time
+from collections import OrderedDict
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
@@ -197,9 +198,27 @@ class MethodsMiddleware:
     route on the path takes answers 405 with the same ``Allow`` (Starlette would name
     only the first route's methods)."""
 
+    #: Paths whose verdict is remembered (the least recently used is forgotten first).
+    CACHE_SIZE = 4096
+
     def __init__(self, app: ASGIApp, router: Any) -> None:
         self.app = app
         self.router = router
+        self._taken: OrderedDict[tuple[str, str], bool] = OrderedDict()
+
+    def _route_takes(self, scope: Scope) -> bool:
+        """Whether a route takes the request's method on its path (remembered per
+        method and path: the routes are fixed once the app is built)."""
+        key = (scope.get("method", ""), scope.get("path", ""))
+        taken = self._taken.get(key)
+        if taken is None:
+            taken = any(route.matches(scope)[0] == Match.FULL for route in self.router.routes)
+            self._taken[key] = taken
+            if len(self._taken) > self.CACHE_SIZE:
+                self._taken.popitem(last=False)
+        else:
+            self._taken.move_to_end(key)
+        return taken
 
     def _allowed(self, scope: Scope) -> set[str]:
         return {
@@ -212,7 +231,7 @@ class MethodsMiddleware:
             await self.app(scope, receive, send)
             return
         method = scope.get("method", "")
-        if method != "OPTIONS" and any(route.matches(scope)[0] == Match.FULL for route in self.router.routes):
+        if method != "OPTIONS" and self._route_takes(scope):
             await self.app(scope, receive, send)  # a route takes it: the method is allowed
             return
         allowed = self._allowed(scope)

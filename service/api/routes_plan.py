@@ -13,6 +13,7 @@ written behind the answer, and reading the world model it names waits for the wr
 
 from __future__ import annotations
 
+import json
 import time
 from typing import Annotated, Any
 
@@ -39,7 +40,7 @@ router = APIRouter(prefix="/api", tags=["planning"], route_class=StrictJSONRoute
 )
 async def plan(
     runtime: RuntimeDep, orders: OrdersDep, metrics: MetricsDep, jobs: MapJobsDep, plans: PlansDep,
-    response: Response, body: PlanIn,
+    body: PlanIn,
 ) -> Any:
     """The body is JSON, ``{}`` to perceive and plan the cell as it is. A scene whose bin
     no capability map covers yet answers 202 with a job that builds the map (422 when
@@ -69,8 +70,20 @@ async def plan(
     total = time.perf_counter() - t0
     metrics.observe_plan(total, result.get("timing_ms"))
     parts = ", ".join(f"{k};dur={float(v):.3f}" for k, v in (result.get("timing_ms") or {}).items())
-    response.headers["Server-Timing"] = f"total;dur={total * 1e3:.3f}" + (f", {parts}" if parts else "")
-    return result
+    timing = f"total;dur={total * 1e3:.3f}" + (f", {parts}" if parts else "")
+    return _plan_answer(result, timing)
+
+
+def _plan_answer(result: dict[str, Any], timing: str) -> Response:
+    """The plan as JSON. A plan is built by the planner in the shape of ``PlanOut`` (the
+    schema tests hold it to), so it is encoded directly rather than validated again;
+    one with a non-finite number goes through the response model, which writes it as
+    null."""
+    try:
+        content = json.dumps(result, allow_nan=False, separators=(",", ":")).encode()
+    except (TypeError, ValueError):
+        content = PlanOut.model_validate(result).model_dump_json().encode()
+    return Response(content, media_type="application/json", headers={"Server-Timing": timing})
 
 
 def _plan_here(

@@ -168,7 +168,7 @@ def search_placement(
         if body.id == obj.id:
             continue
         ids.append(body.id)
-        depths.append(np.maximum(0.0, r - _signed_distance(tx, ty, body.footprint)))
+        depths.append(_fingertip_depth(tx, ty, body.footprint, r))
         bound.append(bool(obstacles.wall_gaps[int(i)] < hand.finger_width + CONTACT_TOLERANCE))
     if depths:
         d = np.stack(depths)  # (N, L, K, 3)
@@ -213,6 +213,42 @@ def search_placement(
         feasible=bool(feasible[lvl, cand]),
         cost=float(cost[lvl, cand]),
     )
+
+
+def _fingertip_depth(x: np.ndarray, y: np.ndarray, poly: np.ndarray, r: float) -> np.ndarray:
+    """``max(0, r - _signed_distance(x, y, poly))``: how far fingertip discs of radius
+    ``r`` (m) centred at (x, y) reach into a convex CCW polygon, by the same bound.
+
+    Only the points inside the bounding box of the polygon grown by ``r`` along every
+    edge normal (its mitred offset, outside which every point is at least ``r`` from
+    an edge's line) are computed; every other depth is 0, as the full formula gives.
+    """
+    box = _mitred_box(poly, r)
+    depth = np.zeros(np.shape(x))
+    if box is None:
+        return np.maximum(0.0, r - _signed_distance(x, y, poly))
+    (x0, y0), (x1, y1) = box
+    inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+    if inside.any():
+        depth[inside] = np.maximum(0.0, r - _signed_distance(x[inside], y[inside], poly))
+    return depth
+
+
+def _mitred_box(poly: np.ndarray, r: float, pad: float = 1e-7) -> tuple[np.ndarray, np.ndarray] | None:
+    """Lower and upper corner (2,) of the box around the polygon offset by ``r`` along
+    each edge normal, padded by ``pad`` (m); None when an edge turns back on the one
+    before it (a sliver whose offset corner runs off)."""
+    n = edge_normals(poly)
+    edge = (n * n).sum(axis=1) > 0.5  # zero-length edges have no normal and bound nothing
+    if edge.sum() < 3:
+        return None
+    n, v = n[edge], poly[edge]  # each kept edge and the vertex it starts at
+    prev = np.roll(n, 1, axis=0)
+    turn = 1.0 + (prev * n).sum(axis=1)
+    if (turn < 1e-6).any():
+        return None
+    corners = v + r * (prev + n) / turn[:, None]
+    return corners.min(axis=0) - pad, corners.max(axis=0) + pad
 
 
 def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarray:

@@ -13,10 +13,10 @@ written behind the answer, and reading the world model it names waits for the wr
 
 from __future__ import annotations
 
-import json
 import time
 from typing import Annotated, Any
 
+import pydantic_core
 from fastapi import APIRouter, Path, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
@@ -75,14 +75,10 @@ async def plan(
 
 
 def _plan_answer(result: dict[str, Any], timing: str) -> Response:
-    """The plan as JSON. A plan is built by the planner in the shape of ``PlanOut`` (the
-    schema tests hold it to), so it is encoded directly rather than validated again;
-    one with a non-finite number goes through the response model, which writes it as
-    null."""
-    try:
-        content = json.dumps(result, allow_nan=False, separators=(",", ":")).encode()
-    except (TypeError, ValueError):
-        content = PlanOut.model_validate(result).model_dump_json().encode()
+    """The plan as JSON. A plan is built by the planner in the shape of ``PlanOut`` (a
+    test holds it to the model), so it is encoded directly rather than validated
+    again, with a non-finite number written as null as the model writes it."""
+    content = pydantic_core.to_json(result, inf_nan_mode="null")
     return Response(content, media_type="application/json", headers={"Server-Timing": timing})
 
 

@@ -168,7 +168,7 @@ def search_placement(
         if body.id == obj.id:
             continue
         ids.append(body.id)
-        depths.append(_fingertip_depth(tx, ty, body.footprint, r))
+        depths.append(_fingertip_depth(tx, ty, body.footprint, r, obstacles.normals[int(i)]))
         bound.append(bool(obstacles.wall_gaps[int(i)] < hand.finger_width + CONTACT_TOLERANCE))
     if depths:
         d = np.stack(depths)  # (N, L, K, 3)
@@ -215,30 +215,36 @@ def search_placement(
     )
 
 
-def _fingertip_depth(x: np.ndarray, y: np.ndarray, poly: np.ndarray, r: float) -> np.ndarray:
+def _fingertip_depth(
+    x: np.ndarray, y: np.ndarray, poly: np.ndarray, r: float, normals: np.ndarray | None = None
+) -> np.ndarray:
     """``max(0, r - _signed_distance(x, y, poly))``: how far fingertip discs of radius
-    ``r`` (m) centred at (x, y) reach into a convex CCW polygon, by the same bound.
+    ``r`` (m) centred at (x, y) reach into a convex CCW polygon, by the same bound
+    (``normals``: the polygon's :func:`edge_normals`, when known).
 
     Only the points inside the bounding box of the polygon grown by ``r`` along every
     edge normal (its mitred offset, outside which every point is at least ``r`` from
     an edge's line) are computed; every other depth is 0, as the full formula gives.
     """
-    box = _mitred_box(poly, r)
-    depth = np.zeros(np.shape(x))
+    n = edge_normals(poly) if normals is None else normals
+    box = _mitred_box(poly, r, n)
     if box is None:
-        return np.maximum(0.0, r - _signed_distance(x, y, poly))
+        return np.maximum(0.0, r - _signed_distance(x, y, poly, n))
+    depth = np.zeros(np.shape(x))
     (x0, y0), (x1, y1) = box
     inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
     if inside.any():
-        depth[inside] = np.maximum(0.0, r - _signed_distance(x[inside], y[inside], poly))
+        depth[inside] = np.maximum(0.0, r - _signed_distance(x[inside], y[inside], poly, n))
     return depth
 
 
-def _mitred_box(poly: np.ndarray, r: float, pad: float = 1e-7) -> tuple[np.ndarray, np.ndarray] | None:
+def _mitred_box(
+    poly: np.ndarray, r: float, normals: np.ndarray | None = None, pad: float = 1e-7
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Lower and upper corner (2,) of the box around the polygon offset by ``r`` along
     each edge normal, padded by ``pad`` (m); None when an edge turns back on the one
     before it (a sliver whose offset corner runs off)."""
-    n = edge_normals(poly)
+    n = edge_normals(poly) if normals is None else normals
     edge = (n * n).sum(axis=1) > 0.5  # zero-length edges have no normal and bound nothing
     if edge.sum() < 3:
         return None
@@ -251,9 +257,10 @@ def _mitred_box(poly: np.ndarray, r: float, pad: float = 1e-7) -> tuple[np.ndarr
     return corners.min(axis=0) - pad, corners.max(axis=0) + pad
 
 
-def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarray:
+def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
     """Largest edge half-plane distance of points (x, y) to a convex CCW polygon (m):
-    negative inside (minus the depth), a lower bound of the distance outside."""
-    n = edge_normals(poly)
+    negative inside (minus the depth), a lower bound of the distance outside
+    (``normals``: the polygon's :func:`edge_normals`, when known)."""
+    n = edge_normals(poly) if normals is None else normals
     off = (poly * n).sum(axis=1)  # n_e . v_e
     return (x[..., None] * n[:, 0] + y[..., None] * n[:, 1] - off).max(axis=-1)

@@ -36,3 +36,4 @@ def test_a_plan_with_a_non_finite_number_is_written_by_the_response_model() -> N
     body = json.loads(_plan_answer(plan, TIMING).body)
     assert body["rejected"] == [{"clearance": None}]
     assert body["timing_ms"] == {"world_model": 1.0}
+

@@ -33,7 +33,8 @@ from service.planning.sequence import RANKINGS
 
 SUMMARY_KEYS = ("suite", "success_rate", "orders_completed", "attempts_per_item", "attempts_per_delivered_item", "actions",
                 "failures_by_reason", "delivered_by_type", "damaged", "items_ordered", "items_delivered",
-                "episodes", "cycle_time_s_per_item", "planning_ms_per_iteration", "compute_s_per_episode_p50")
+                "episodes", "cycle_time_s_per_item", "planning_ms_per_iteration", "planning_ms_p50", "planning_ms_max",
+                "compute_s_per_episode_p50")
 #: The fields of each configuration under ``compare`` in the JSON summary.
 COMPARE_KEYS = ("success_rate", "orders_completed", "attempts_per_item", "attempts_per_delivered_item", "actions", "damaged",
                 "failures_by_reason", "delivered_by_type")
@@ -124,7 +125,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             f"({100 * r['success_rate']:.1f} %)  orders completed {r['orders_completed']}/{r['episodes']}  "
             f"attempts/delivered item {r['attempts_per_delivered_item']:.2f} (actions {r['actions']})  "
             f"damaged {r['damaged']}  cycle {r['cycle_time_s_per_item']:.1f} s/item  "
-            f"plan {r['planning_ms_per_iteration']:.1f} ms/iter  compute p50 {r['compute_s_per_episode_p50']:.2f} s/episode",
+            f"plan p50 {r['planning_ms_p50']:.1f} ms/iter (mean {r['planning_ms_per_iteration']:.1f}, max {r['planning_ms_max']:.1f})  compute p50 {r['compute_s_per_episode_p50']:.2f} s/episode",
             file=say,
         )
     paths = write_results(results, out)

@@ -176,6 +176,7 @@ def run_episode(key: EpisodeKey, cache_dir: Path | None = None) -> dict:
         "attempts_per_item": (len(attempts) + actions.count) / len(items) if items else 0.0,
         "cycle_time_s": sum(a.get("duration_s", 0.0) for a in attempts) / max(1, len(delivered)),
         "planning_ms_per_iteration": statistics.mean(plan_ms) if plan_ms else 0.0,
+        "plan_ms": plan_ms,
         "compute_s": compute_s,
         "outcomes": [a["outcome"] for a in attempts],
         "items": [{"type": it["type"], "state": it["state"], "attempts": it.get("attempts", 0)} for it in items],
@@ -326,6 +327,7 @@ def aggregate(episodes: list[dict], config: EpisodeConfig) -> dict:
     actions = sum(e.get("actions", 0) for e in episodes)
     attempts = sum(e["attempts"] for e in episodes) + actions
     computes = sorted(e["compute_s"] for e in episodes)
+    plans = sorted(ms for e in episodes for ms in e.get("plan_ms", ()))  # every planning iteration
     outcomes: dict[str, int] = {}
     by_type: dict[str, dict[str, int]] = {}
     for e in episodes:
@@ -355,6 +357,8 @@ def aggregate(episodes: list[dict], config: EpisodeConfig) -> dict:
         "damaged": sum(e["damaged"] for e in episodes),
         "cycle_time_s_per_item": statistics.mean(e["cycle_time_s"] for e in episodes) if episodes else 0.0,
         "planning_ms_per_iteration": statistics.mean(e["planning_ms_per_iteration"] for e in episodes) if episodes else 0.0,
+        "planning_ms_p50": statistics.median(plans) if plans else 0.0,
+        "planning_ms_max": plans[-1] if plans else 0.0,
         "compute_s_per_episode_p50": computes[len(computes) // 2] if computes else 0.0,
         "compute_s_per_episode_max": computes[-1] if computes else 0.0,
         "outcomes": outcomes,
@@ -389,7 +393,7 @@ def write_results(results: list[dict], out_dir: Path) -> dict[str, str]:
     summary_csv = out_dir / "evaluation.csv"
     keys = ["suite", "config", "episodes", "items_ordered", "items_delivered", "success_rate", "orders_completed",
             "attempts_per_item", "attempts_per_delivered_item", "damaged", "cycle_time_s_per_item", "planning_ms_per_iteration",
-            "compute_s_per_episode_p50", "compute_s_per_episode_max"]
+            "planning_ms_p50", "planning_ms_max", "compute_s_per_episode_p50", "compute_s_per_episode_max"]
     with summary_csv.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()

@@ -57,3 +57,18 @@ def test_aggregate_reports_failures_by_reason_and_deliveries_by_type():
     assert r["attempts_per_delivered_item"] == pytest.approx(2.0)
     assert r["failures_by_reason"] == {"finger_blocked": 1, "missed": 1, "never_attempted": 1}
     assert r["delivered_by_type"] == {"apple": {"ordered": 2, "delivered": 2}, "book": {"ordered": 1, "delivered": 0}}
+
+
+def test_aggregate_reports_the_median_and_the_slowest_planning_iteration():
+    base = {"suite": "exp3", "ordered": 1, "delivered": 1, "completed": True, "damaged": 0, "cycle_time_s": 1.0,
+            "compute_s": 1.0, "items": [], "never_attempted": 0}
+    eps = [
+        {**base, "attempts": 3, "outcomes": ["missed", "missed", "delivered"], "plan_ms": [250.0, 20.0, 22.0],
+         "planning_ms_per_iteration": 97.3},
+        {**base, "attempts": 2, "outcomes": ["missed", "delivered"], "plan_ms": [18.0, 24.0], "planning_ms_per_iteration": 21.0},
+        {**base, "attempts": 1, "outcomes": ["delivered"], "planning_ms_per_iteration": 30.0},  # a record without the list
+    ]
+    r = aggregate(eps, EpisodeConfig())
+    assert r["planning_ms_p50"] == 22.0  # of the five iterations listed: 18, 20, 22, 24, 250
+    assert r["planning_ms_max"] == 250.0
+    assert r["planning_ms_per_iteration"] == pytest.approx((97.3 + 21.0 + 30.0) / 3)

@@ -40,7 +40,7 @@ from service.capability.store import DEFAULT_TCP_OFFSET
 from service.domain.grasp import GraspRecord
 from service.domain.scene import load_scene
 from service.domain.world import WorldModel
-from service.errors import CatalogError, SceneError, ValidationError
+from service.errors import CapabilityMapError, CatalogError, SceneError, ValidationError
 from service.graph.rows import WorldModelRows, world_model_rows
 from service.graph.store import GraphStore
 from service.pipeline import Planner
@@ -89,6 +89,10 @@ def _init_worker(cache_dir: str | None, hand: Any, config: Any, tcp_offset: floa
     global _planner, _maps
     _maps = CapabilityMaps(None if cache_dir is None else Path(cache_dir), progress=False)
     resolver = CapabilityResolver(_maps, tcp_offset=tcp_offset)
+    try:  # the first plan then does not build the map's look-up tables
+        _maps.default().prepare()
+    except CapabilityMapError:
+        log.warning("no current default capability map in the package", exc_info=True)
     _planner = Planner(capability_for=resolver, hand=hand, config=config, store=_WorkerStore())  # type: ignore[arg-type]
 
 

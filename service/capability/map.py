@@ -24,6 +24,7 @@ import os
 import tempfile
 import zipfile
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -195,6 +196,16 @@ def _nearest_direction_table(directions: np.ndarray, res: int) -> tuple[np.ndarr
     return inverse.reshape(-1).astype(np.int64), rows.astype(np.int64)
 
 
+@lru_cache(maxsize=4)
+def _shared_direction_table(directions: bytes, n: int, res: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_nearest_direction_table` of the (n, 3) float64 directions given as bytes,
+    once per process and set of directions; the arrays are read-only."""
+    table = _nearest_direction_table(np.frombuffer(directions, dtype=np.float64).reshape(n, 3), res)
+    for a in table:
+        a.setflags(write=False)
+    return table
+
+
 @dataclass(frozen=True)
 class CapabilityResult:
     """Answers for N poses, arrays of shape (N,).
@@ -352,10 +363,18 @@ class CapabilityMap:
     _CUBE_RES = 48
 
     def _direction_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(cell -> row of cand, cand (rows, K) direction ids)``, built on first use."""
+        """``(cell -> row of cand, cand (rows, K) direction ids)``, built on first use
+        (shared by the maps of a process that store the same directions)."""
         if getattr(self, "_dtable", None) is None:
-            self._dtable = _nearest_direction_table(self.directions, self._CUBE_RES)
+            d = self.directions
+            self._dtable = _shared_direction_table(d.tobytes(), len(d), self._CUBE_RES)
         return self._dtable
+
+    def prepare(self) -> CapabilityMap:
+        """Build the look-up tables of direction queries now rather than on the first
+        query (about 0.15 s once per process and set of directions); returns the map."""
+        self._direction_table()
+        return self
 
     # ------------------------------------------------------------------ queries
     def direction_index(self, approaches_robot: np.ndarray) -> np.ndarray:

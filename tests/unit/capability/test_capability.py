@@ -413,3 +413,17 @@ def test_resolver_picks_the_shipped_map_inside_its_region_and_builds_outside(tmp
     far = resolver.for_bin(T_at(0.3, 0.45), (0.1, 0.1, 0.1))
     assert far.hash != cmap.hash and far.contains(np.array([[0.3, 0.45, 0.05]])).all()
     assert (tmp_path / "cache" / f"capability-{far.hash}.npz").is_file()
+
+
+def test_maps_with_the_same_directions_share_one_read_only_direction_table(cmap):
+    copy = CapabilityMap(cmap.meta, cmap.directions.copy(), cmap.reachable_table, cmap.capability_table)
+    assert copy.prepare() is copy
+    cells, cand = copy._direction_table()
+    assert cells is cmap.prepare()._direction_table()[0]  # built once for both
+    assert not cells.flags.writeable and not cand.flags.writeable
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(5000, 3))
+    np.testing.assert_array_equal(copy.direction_index(A), np.argmax(A @ cmap.directions.T, axis=1))
+    other = CapabilityMap(cmap.meta, cmap.directions[::-1].copy(), cmap.reachable_table[:, ::-1], cmap.capability_table[:, ::-1])
+    assert other._direction_table()[0] is not cells  # other directions: their own table
+    np.testing.assert_array_equal(other.direction_index(A), np.argmax(A @ other.directions.T, axis=1))

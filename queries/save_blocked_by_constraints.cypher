@@ -1,9 +1,10 @@
-// Walls, tables and constraints in the way of rejected candidates. Columns: $src
-// (index of the rejected candidate), $dst (constraint or obstacle ids), $idx.
+// Walls, tables and constraints in the way of rejected candidates. Columns: $src_uid
+// (rejected candidates), $dst_uid (constraints or obstacles), $idx; $snapshot_ids: the
+// snapshots of the batch.
 MATCH (a:RejectedCandidate)
-WHERE a.snapshot_id = $snapshot_id
-UNWIND range(1, size($src)) AS i
-WITH a, i WHERE a.idx = CAST($src AS INT64[])[i]
+WHERE list_position(CAST($snapshot_ids AS STRING[]), a.snapshot_id) > 0
+UNWIND range(1, size(CAST($src_uid AS STRING[]))) AS i
+WITH a, i WHERE a.uid = CAST($src_uid AS STRING[])[i]
 MATCH (b:Constraint)
-WHERE b.snapshot_id = $snapshot_id AND b.id = CAST($dst AS STRING[])[i]
+WHERE list_position(CAST($snapshot_ids AS STRING[]), b.snapshot_id) > 0 AND b.uid = CAST($dst_uid AS STRING[])[i]
 CREATE (a)-[:BLOCKED_BY {idx: CAST($idx AS INT64[])[i]}]->(b)

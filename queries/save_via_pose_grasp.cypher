@@ -1,9 +1,9 @@
-// Last links of the path chains: last pose -> grasp. Columns: $src (pose ids), $dst
-// (grasp ids), $step.
+// Last links of the path chains: last pose -> grasp. Columns: $src_uid (poses), $dst_uid
+// (grasps), $step; $snapshot_ids: the snapshots of the batch.
 MATCH (a:Pose)
-WHERE a.snapshot_id = $snapshot_id
-UNWIND range(1, size($src)) AS i
-WITH a, i WHERE a.id = CAST($src AS STRING[])[i]
+WHERE list_position(CAST($snapshot_ids AS STRING[]), a.snapshot_id) > 0
+UNWIND range(1, size(CAST($src_uid AS STRING[]))) AS i
+WITH a, i WHERE a.uid = CAST($src_uid AS STRING[])[i]
 MATCH (b:Grasp)
-WHERE b.snapshot_id = $snapshot_id AND b.id = CAST($dst AS STRING[])[i]
+WHERE list_position(CAST($snapshot_ids AS STRING[]), b.snapshot_id) > 0 AND b.uid = CAST($dst_uid AS STRING[])[i]
 CREATE (a)-[:VIA {step: CAST($step AS INT64[])[i]}]->(b)

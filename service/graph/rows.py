@@ -3,10 +3,16 @@
 :func:`world_model_rows` checks a :class:`~service.domain.world.WorldModel` (ids
 unique, references resolved, numbers finite) and turns it into *columns*: for each
 query a dict of equally long lists, one per field (``{"id": [...], "x": [...]}``),
-which the queries walk with ``UNWIND range(1, size($id)) AS i``. Columns of plain
+which the queries walk with ``UNWIND range(1, size(...)) AS i``. Columns of plain
 values cost Kuzu far less to take in than lists of maps. A model that fails a check
 is refused with a :class:`~service.errors.ValidationError` naming the field before
 anything is written.
+
+:func:`batch_columns` joins the columns of several snapshots, so that each ``save_*``
+query stores a whole batch at once: every row carries its snapshot id, and rows refer
+to the nodes they link by primary key (``*_uid`` columns), which are unique across
+snapshots. The queries find the nodes they link among those of the batch
+(``snapshot_id IN $snapshot_ids``) and pick each row's by its key.
 
 Relations may point to what the world model does not hold: an object outside the
 order becomes an ``Object`` node with ``modelled = false``, a bin wall or a table
@@ -21,7 +27,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,55 +62,60 @@ def _columns(*names: str) -> Columns:
 
 @dataclass
 class WorldModelRows:
-    """Parameters of the ``save_*`` queries of one snapshot; a query whose columns are
-    empty is not run. Relation columns name their ends by plain id (``src``, ``dst``);
-    ``constraints["neighbours"]``, ``grasps["poses"]`` and ``rejected["blockers"]`` hold
-    1-based positions into the neighbour, pose and blocker columns."""
+    """Parameters of the ``save_*`` queries of one snapshot (see :func:`batch_columns`).
+    Every node row carries ``snapshot_id``; relation columns name their ends by primary
+    key (``src_uid``, ``dst_uid``, ``object_uid``, ...); ``constraints["neighbours"]``,
+    ``grasps["poses"]`` and ``rejected["blockers"]`` hold 1-based positions into the
+    neighbour, pose and blocker columns of the same snapshot."""
 
     snapshot: dict[str, Any]
+    stubs: Columns = field(default_factory=lambda: _columns("uid", "id", "snapshot_id"))
     constraints: Columns = field(
-        default_factory=lambda: _columns("uid", "id", "kind", "side", "table_id", "usable", "neighbours")
+        default_factory=lambda: _columns("uid", "id", "snapshot_id", "kind", "side", "table_id", "usable", "neighbours")
     )
     objects: Columns = field(
         default_factory=lambda: _columns(
-            "uid", "id", "type", "shape", "x", "y", "z", "yaw", "fragility", "vision_score", "support", "ordered",
-            "rx", "ry", "rz", "rroll", "rpitch", "ryaw",
+            "uid", "id", "snapshot_id", "type", "shape", "x", "y", "z", "yaw", "fragility", "vision_score", "support",
+            "ordered", "rx", "ry", "rz", "rroll", "rpitch", "ryaw",
         )
     )
     grasps: Columns = field(
         default_factory=lambda: _columns(
-            "uid", "id", "object_id", "grasp_type", "constraint_id", "gp", "pp", "fragility", "vision_score",
-            "capability_index", "mpv_magnitude", "neighbourhood_mpv", "clutter_mpv", "pinned", "constraint_distance", "path_length",
-            "poses", "finger_yaw", "finger_rotation", "finger_opening", "finger_clearance", "finger_overlap",
-            "finger_contacts", "finger_bound", "finger_feasible", "requires_action",
+            "uid", "id", "snapshot_id", "robot_uid", "object_id", "object_uid", "grasp_type", "constraint_id",
+            "constraint_uid", "gp", "pp", "fragility", "vision_score", "capability_index", "mpv_magnitude",
+            "neighbourhood_mpv", "clutter_mpv", "pinned", "constraint_distance", "path_length", "poses", "finger_yaw",
+            "finger_rotation", "finger_opening", "finger_clearance", "finger_overlap", "finger_contacts", "finger_bound",
+            "finger_feasible", "requires_action",
         )
     )
     poses: Columns = field(
         default_factory=lambda: _columns(
-            "uid", "id", "grasp_id", "idx", "x", "y", "z", "roll", "pitch", "yaw",
+            "uid", "id", "snapshot_id", "grasp_id", "idx", "x", "y", "z", "roll", "pitch", "yaw",
             "reachability_index", "capability_index",
         )
     )
-    via_pose_pose: Columns = field(default_factory=lambda: _columns("src", "dst", "step"))
-    via_pose_grasp: Columns = field(default_factory=lambda: _columns("src", "dst", "step"))
+    via_pose_pose: Columns = field(default_factory=lambda: _columns("src_uid", "dst_uid", "step"))
+    via_pose_grasp: Columns = field(default_factory=lambda: _columns("src_uid", "dst_uid", "step"))
     neighbour_objects: Columns = field(
-        default_factory=lambda: _columns("src", "dst", "kind", "mpv_x", "mpv_y", "magnitude", "grasp_id")
+        default_factory=lambda: _columns("src_uid", "dst_uid", "kind", "mpv_x", "mpv_y", "magnitude", "grasp_id")
     )
     neighbour_constraints: Columns = field(
-        default_factory=lambda: _columns("src", "dst", "kind", "mpv_x", "mpv_y", "magnitude", "grasp_id")
+        default_factory=lambda: _columns("src_uid", "dst", "kind", "mpv_x", "mpv_y", "magnitude", "grasp_id")
     )
     rejected: Columns = field(
         default_factory=lambda: _columns(
-            "uid", "idx", "object_id", "grasp_type", "reason", "blocking", "constraint_id", "detail", "blockers",
+            "uid", "snapshot_id", "idx", "object_id", "object_uid", "grasp_type", "reason", "blocking", "constraint_id",
+            "detail", "blockers",
         )
     )
-    blockers: Columns = field(default_factory=lambda: _columns("dst", "idx"))
+    blockers: Columns = field(default_factory=lambda: _columns("dst_uid", "idx"))
     actions: Columns = field(
         default_factory=lambda: _columns(
-            "uid", "id", "kind", "object_id", "target_id", "direction_x", "direction_y", "distance", "reason", "enables",
+            "uid", "id", "snapshot_id", "kind", "object_id", "object_uid", "target_id", "direction_x", "direction_y",
+            "distance", "reason", "enables", "enables_uid",
         )
     )
-    blocked_by_constraints: Columns = field(default_factory=lambda: _columns("src", "dst", "idx"))
+    blocked_by_constraints: Columns = field(default_factory=lambda: _columns("src_uid", "dst_uid", "idx"))
 
 
 def _append(cols: Columns, **values: Any) -> None:
@@ -193,7 +204,7 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
         f = f"objects[{i}]"
         oid = _new_id(o.id, f"{f}.id", object_ids, "object id")
         _append(
-            obj, uid=node_key(sid, oid), id=oid, type=str(o.type), shape=str(o.shape),
+            obj, uid=node_key(sid, oid), id=oid, snapshot_id=sid, type=str(o.type), shape=str(o.shape),
             x=_num(o.x, f"{f}.x"), y=_num(o.y, f"{f}.y"), z=_num(o.z, f"{f}.z"), yaw=_num(o.yaw, f"{f}.yaw"), fragility=_num(o.fragility, f"{f}.fragility"),
             vision_score=_num(o.vision_score, f"{f}.vision_score"), support=str(o.support), ordered=bool(o.ordered),
         )
@@ -210,7 +221,7 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
     for i, c in enumerate(wm.constraints):  # obstacles below: walls and tables that are no constraint
         f = f"constraints[{i}]"
         cid = _new_id(c.id, f"{f}.id", constraint_ids, "id", object_ids)
-        _append(rows.constraints, uid=node_key(sid, cid), id=cid, kind=str(c.kind), side=str(c.side),
+        _append(rows.constraints, uid=node_key(sid, cid), id=cid, snapshot_id=sid, kind=str(c.kind), side=str(c.side),
                 table_id=c.table_id, usable=True)
     obstacles: dict[str, str] = {}  # id -> kind, for walls and tables that are no constraint
 
@@ -250,11 +261,14 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
         dst = _id(nb.neighbour_id, f"{f}.neighbour_id")
         if dst == nb.object_id:
             raise ValidationError(f"{f}.neighbour_id", "an object is not its own neighbour")
-        cols = rows.neighbour_objects if is_object(dst, kind) else rows.neighbour_constraints
-        _append(
-            cols, src=nb.object_id, dst=dst, kind=kind, mpv_x=_num(nb.mpv_x, f"{f}.mpv_x"),
+        values = dict(
+            src_uid=node_key(sid, nb.object_id), kind=kind, mpv_x=_num(nb.mpv_x, f"{f}.mpv_x"),
             mpv_y=_num(nb.mpv_y, f"{f}.mpv_y"), magnitude=_num(nb.magnitude, f"{f}.magnitude"), grasp_id=nb.grasp_id,
         )
+        if is_object(dst, kind):
+            _append(rows.neighbour_objects, dst_uid=node_key(sid, dst), **values)
+        else:
+            _append(rows.neighbour_constraints, dst=dst, **values)
 
     # -- grasps and their paths -------------------------------------------------------
     seen_grasps: set[str] = set()
@@ -271,8 +285,9 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
         first = len(rows.poses["id"]) + 1  # 1-based positions of this grasp's poses
         distance = _num(g.constraint_distance, f"{f}.constraint_distance")
         _append(
-            rows.grasps, uid=node_key(sid, gid), id=gid, object_id=g.object_id, grasp_type=str(g.grasp_type),
-            constraint_id=g.constraint_id,
+            rows.grasps, uid=node_key(sid, gid), id=gid, snapshot_id=sid, robot_uid=robot_key(sid), object_id=g.object_id,
+            object_uid=node_key(sid, g.object_id), grasp_type=str(g.grasp_type), constraint_id=g.constraint_id,
+            constraint_uid=None if g.constraint_id is None else node_key(sid, g.constraint_id),
             gp=_pose(g.grasp_pose, f"{f}.grasp_pose"), pp=_pose(g.pregrasp_pose, f"{f}.pregrasp_pose"),
             fragility=_num(g.fragility, f"{f}.fragility"), vision_score=_num(g.vision_score, f"{f}.vision_score"),
             capability_index=_num(g.capability_index, f"{f}.capability_index"),
@@ -295,15 +310,15 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
             pf = f"{f}.path[{k}]"
             pid = _new_id(p.id, f"{pf}.id", pose_ids, "pose id")
             _append(
-                rows.poses, uid=node_key(sid, pid), id=pid, grasp_id=gid, idx=k, **_pose(p.pose, f"{pf}.pose"),
+                rows.poses, uid=node_key(sid, pid), id=pid, snapshot_id=sid, grasp_id=gid, idx=k, **_pose(p.pose, f"{pf}.pose"),
                 reachability_index=_num(p.reachability_index, f"{pf}.reachability_index"),
                 capability_index=_num(p.capability_index, f"{pf}.capability_index"),
             )
             if previous is not None:
-                _append(rows.via_pose_pose, src=previous, dst=pid, step=k)
+                _append(rows.via_pose_pose, src_uid=node_key(sid, previous), dst_uid=node_key(sid, pid), step=k)
             previous = pid
         if previous is not None:
-            _append(rows.via_pose_grasp, src=previous, dst=gid, step=len(g.path))
+            _append(rows.via_pose_grasp, src_uid=node_key(sid, previous), dst_uid=node_key(sid, gid), step=len(g.path))
 
     # -- rejected candidates and their blockers ---------------------------------------
     for i, r in enumerate(wm.rejected):
@@ -314,21 +329,22 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
         mine = []
         for k, b in enumerate(blocking):
             if is_object(b, None):
-                _append(rows.blockers, dst=b, idx=k)
-                mine.append(len(rows.blockers["dst"]))  # 1-based position in the blocker columns
+                _append(rows.blockers, dst_uid=node_key(sid, b), idx=k)
+                mine.append(len(rows.blockers["dst_uid"]))  # 1-based position in the blocker columns
             else:
-                _append(rows.blocked_by_constraints, src=i, dst=b, idx=k)
+                _append(rows.blocked_by_constraints, src_uid=rejected_key(sid, i), dst_uid=node_key(sid, b), idx=k)
         _append(
-            rows.rejected, uid=rejected_key(sid, i), idx=i, object_id=r.object_id, grasp_type=str(r.grasp_type),
+            rows.rejected, uid=rejected_key(sid, i), snapshot_id=sid, idx=i, object_id=r.object_id,
+            object_uid=node_key(sid, r.object_id), grasp_type=str(r.grasp_type),
             reason=str(r.reason),
             blocking=blocking, constraint_id=r.constraint_id, detail=str(r.detail), blockers=mine,
         )
 
     for oid, kind in obstacles.items():
-        _append(rows.constraints, uid=node_key(sid, oid), id=oid, kind=kind, side=None, table_id=None, usable=False)
-    rows.snapshot["n_stubs"] = len(stubs)
-    rows.snapshot["stub_id"] = list(stubs) or [""]  # a placeholder keeps the column typed
-    rows.snapshot["stub_uid"] = [node_key(sid, s) for s in stubs] or [""]
+        _append(rows.constraints, uid=node_key(sid, oid), id=oid, snapshot_id=sid, kind=kind, side=None, table_id=None,
+                usable=False)
+    for stub in stubs:
+        _append(rows.stubs, uid=node_key(sid, stub), id=stub, snapshot_id=sid)
     incoming: dict[str, list[int]] = {}
     for k, dst in enumerate(rows.neighbour_constraints["dst"]):
         incoming.setdefault(dst, []).append(k + 1)  # 1-based positions in the neighbour columns
@@ -345,12 +361,78 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
         if a.enables not in seen_grasps:
             raise ValidationError(f"{f}.enables", f"unknown grasp {a.enables!r}")
         _append(
-            rows.actions, uid=node_key(sid, aid), id=aid, kind=a.kind, object_id=a.object_id,
+            rows.actions, uid=node_key(sid, aid), id=aid, snapshot_id=sid, kind=a.kind, object_id=a.object_id,
+            object_uid=node_key(sid, a.object_id),
             target_id=_id(a.target_id, f"{f}.target_id"), direction_x=_num(a.direction[0], f"{f}.direction[0]"),
             direction_y=_num(a.direction[1], f"{f}.direction[1]"), distance=_num(a.distance, f"{f}.distance"),
-            reason=str(a.reason), enables=a.enables,
+            reason=str(a.reason), enables=a.enables, enables_uid=node_key(sid, a.enables),
         )
     return rows
+
+
+#: The ``save_*`` queries in the order they run, each with the columns it stores and the
+#: nested columns it takes along: (field of positions, nested columns, their prefix).
+#: Stubs come first so that, in every snapshot, they precede the objects as they always did.
+BATCH_QUERIES: tuple[tuple[str, str, tuple[str, str, str] | None], ...] = (
+    ("save_stubs", "stubs", None),
+    ("save_snapshot", "snapshot", ("objects", "objects", "o_")),
+    ("save_constraints", "constraints", ("neighbours", "neighbour_constraints", "n_")),
+    ("save_grasps", "grasps", ("poses", "poses", "p_")),
+    ("save_via_pose_pose", "via_pose_pose", None),
+    ("save_via_pose_grasp", "via_pose_grasp", None),
+    ("save_neighbour_objects", "neighbour_objects", None),
+    ("save_rejected", "rejected", ("blockers", "blockers", "b_")),
+    ("save_blocked_by_constraints", "blocked_by_constraints", None),
+    ("save_actions", "actions", None),
+)
+
+
+def _rows_of(rows: WorldModelRows, name: str) -> Columns:
+    if name != "snapshot":
+        return getattr(rows, name)
+    n = len(rows.objects["uid"])
+    return {**{k: [v] for k, v in rows.snapshot.items()}, "objects": [list(range(1, n + 1))]}
+
+
+def _joined(parts: Sequence[Columns]) -> Columns:
+    out: Columns = {k: [] for k in parts[0]}
+    for part in parts:
+        for k, v in part.items():
+            out[k].extend(v)
+    return out
+
+
+def batch_columns(batch: Sequence[WorldModelRows], seqs: Sequence[int]) -> list[tuple[str, Columns]]:
+    """The parameters that store the snapshots ``batch`` (``seqs`` their insertion
+    counters), one ``(query, columns)`` per ``save_*`` query that has rows, in the
+    order they run. The columns of the snapshots follow one another; the positions
+    into nested columns are moved past the nested rows of the snapshots before. Each
+    query's parameters hold ``snapshot_ids``, the ids of the batch."""
+    if len(batch) != len(seqs):
+        raise ValueError("one seq per snapshot")
+    ids = [r.snapshot["id"] for r in batch]
+    out = []
+    for query, name, nested in BATCH_QUERIES:
+        parts = [_rows_of(r, name) for r in batch]
+        if name == "snapshot":
+            parts = [{**p, "seq": [int(q)]} for p, q in zip(parts, seqs)]
+        key = next(iter(parts[0]))
+        if not any(p[key] for p in parts):
+            continue
+        cols = _joined(parts)
+        if nested is not None:
+            positions, inner_name, prefix = nested
+            inner = [getattr(r, inner_name) for r in batch]
+            moved: list[list[int]] = []
+            offset = 0
+            for part, rows_inner in zip(parts, inner):
+                moved.extend([[k + offset for k in ks] for ks in part[positions]] if offset else part[positions])
+                offset += len(next(iter(rows_inner.values())))
+            cols[positions] = moved
+            cols.update({prefix + k: v for k, v in _joined(inner).items()})
+        cols["snapshot_ids"] = ids
+        out.append((query, cols))
+    return out
 
 
 def pose_dict(values: Any) -> dict[str, float]:
@@ -361,4 +443,4 @@ def pose_dict(values: Any) -> dict[str, float]:
     return {"x": x, "y": y, "z": z, "roll": roll, "pitch": pitch, "yaw": yaw}
 
 
-__all__ = ["WorldModelRows", "world_model_rows", "node_key", "robot_key", "rejected_key", "pose_dict"]
+__all__ = ["WorldModelRows", "world_model_rows", "batch_columns", "BATCH_QUERIES", "node_key", "robot_key", "rejected_key", "pose_dict"]

@@ -23,7 +23,7 @@ import logging
 import queue
 import threading
 from collections import OrderedDict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -33,21 +33,9 @@ from service.domain.world import WorldModel
 from service.errors import ConflictError, NotFoundError, StoreError, ValidationError
 from service.graph import fields, readonly
 from service.graph.connection import Database
-from service.graph.rows import WorldModelRows, node_key, pose_dict, robot_key, world_model_rows
+from service.graph.rows import BATCH_QUERIES, WorldModelRows, batch_columns, node_key, pose_dict, world_model_rows
 
 log = logging.getLogger(__name__)
-
-# Pose, blocker and neighbour columns nested in another query always hold one entry, so
-# that Kuzu can type them; a placeholder is never referred to.
-_POSE_PLACEHOLDER = {
-    "uid": "", "id": "", "grasp_id": "", "idx": 0,
-    "x": 0.0, "y": 0.0, "z": 0.0, "roll": 0.0, "pitch": 0.0, "yaw": 0.0,
-    "reachability_index": 0.0, "capability_index": 0.0,
-}
-_BLOCKER_PLACEHOLDER = {"dst": "", "idx": 0}
-_NEIGHBOUR_PLACEHOLDER = {
-    "src": "", "dst": "", "kind": "", "mpv_x": 0.0, "mpv_y": 0.0, "magnitude": 0.0, "grasp_id": None,
-}
 
 def _pose(value: Any) -> Pose6D:
     return Pose6D(**pose_dict(value))
@@ -58,9 +46,8 @@ _POSE_COLUMNS = {"grasp_pose": _pose, "pregrasp_pose": _pose}
 
 #: Queries compiled when the store opens (the planning path).
 WARM_QUERIES = (
-    "save_snapshot", "save_objects", "save_constraints", "save_grasps", "save_via_pose_pose",
-    "save_via_pose_grasp", "save_neighbour_objects", "save_rejected", "save_blocked_by_constraints",
-    "snapshot_delete_nodes", "snapshot_delete", "grasp_nodes", "grasp_path_poses", "save_actions",
+    *(query for query, _, _ in BATCH_QUERIES),
+    "snapshot_delete_nodes", "snapshot_delete", "grasp_nodes", "grasp_path_poses",
 )
 
 
@@ -332,12 +319,24 @@ class SnapshotStore:
         """Store a snapshot from its checked columns, :func:`~service.graph.rows.world_model_rows`
         of a world model (made where the world model was, e.g. in a planning process);
         their ``seq`` is replaced by the store's. Raises as :meth:`save`."""
-        _check_rows(rows)
+        self.save_batch([rows])
+
+    def save_batch(self, batch: Sequence[WorldModelRows]) -> None:
+        """Store several snapshots (their columns, as :meth:`save_rows`) in one
+        transaction, as the writer thread stores those that queued up: all or none.
+        Raises as :meth:`save`; ConflictError also for an id repeated in ``batch``."""
+        for rows in batch:
+            _check_rows(rows)
+        ids = [rows.snapshot["id"] for rows in batch]
+        if len(set(ids)) != len(ids):
+            raise ConflictError("a snapshot id repeats in the batch")
+        if not batch:
+            return
         with self._db.session():
-            sid = rows.snapshot["id"]
-            if sid in self._snapshots or sid in self.pending:
-                raise ConflictError(f"snapshot {sid!r} already exists")
-            self._write([rows])
+            for sid in ids:
+                if sid in self._snapshots or sid in self.pending:
+                    raise ConflictError(f"snapshot {sid!r} already exists")
+            self._write(list(batch))
 
     def save_rows_later(self, rows: WorldModelRows) -> None:
         """Accept a snapshot (as :meth:`save_rows`) for the writer thread and return
@@ -422,45 +421,24 @@ class SnapshotStore:
         """Write snapshots in one transaction, with the retention's deletions (call
         with the database lock held; ids checked by the caller)."""
         db = self._db
-        seq = (next(reversed(self._snapshots.values())) + 1) if self._snapshots else 1
+        first = (next(reversed(self._snapshots.values())) + 1) if self._snapshots else 1
+        seqs = list(range(first, first + len(batch)))
         doomed = self._retention_victims(incoming=len(batch))
-        written: list[tuple[str, int]] = []
         with db.transaction():
             if doomed:
                 self._delete(doomed)
-            for rows in batch:
-                self._write_one(rows, seq)
-                written.append((rows.snapshot["id"], seq))
-                seq += 1
+            self._write_rows(batch, seqs)
         for gone in doomed:
             del self._snapshots[gone]
-        for sid, k in written:
-            self._snapshots[sid] = k
+        for rows, seq in zip(batch, seqs):
+            self._snapshots[rows.snapshot["id"]] = seq
         db.maybe_checkpoint()
 
-    def _write_one(self, rows: WorldModelRows, seq: int) -> None:
-        """The statements of one snapshot (inside a transaction)."""
-        db = self._db
-        sid = rows.snapshot["id"]
-        snapshot = {**rows.snapshot, "seq": seq}
-        base = {"snapshot_id": sid, "robot_uid": robot_key(sid)}
-        constraints = {**rows.constraints, **_prefixed("n_", rows.neighbour_constraints, _NEIGHBOUR_PLACEHOLDER)}
-        grasps = {**rows.grasps, **_prefixed("p_", rows.poses, _POSE_PLACEHOLDER)}
-        rejected = {**rows.rejected, **_prefixed("b_", rows.blockers, _BLOCKER_PLACEHOLDER)}
-        db.exec("save_snapshot", snapshot)
-        for name, cols, key in (
-            ("save_objects", rows.objects, "id"),
-            ("save_constraints", constraints, "id"),
-            ("save_grasps", grasps, "id"),
-            ("save_via_pose_pose", rows.via_pose_pose, "src"),
-            ("save_via_pose_grasp", rows.via_pose_grasp, "src"),
-            ("save_neighbour_objects", rows.neighbour_objects, "src"),
-            ("save_rejected", rejected, "idx"),
-            ("save_blocked_by_constraints", rows.blocked_by_constraints, "src"),
-            ("save_actions", rows.actions, "id"),
-        ):
-            if cols[key]:
-                db.exec(name, {**base, **cols})
+    def _write_rows(self, batch: list[WorldModelRows], seqs: list[int]) -> None:
+        """The statements that store ``batch`` (inside a transaction): one per ``save_*``
+        query that has rows, whatever the number of snapshots."""
+        for name, params in batch_columns(batch, seqs):
+            self._db.exec(name, params)
 
     def _retention_victims(self, incoming: int = 0) -> list[str]:
         """Snapshots to delete so that, with ``incoming`` new ones, only the newest
@@ -652,9 +630,3 @@ class SnapshotStore:
 def _check_rows(rows: Any) -> None:
     if not isinstance(rows, WorldModelRows):
         raise ValidationError("rows", "must be the WorldModelRows of a world model")
-
-
-def _prefixed(prefix: str, cols: dict[str, list[Any]], placeholder: dict[str, Any]) -> dict[str, list[Any]]:
-    if not next(iter(cols.values())):
-        cols = {k: [v] for k, v in placeholder.items()}
-    return {prefix + k: v for k, v in cols.items()}

@@ -123,14 +123,14 @@ def test_snapshots_that_queue_up_are_written_together_in_order(store: GraphStore
 
 def test_a_failed_write_is_reported_to_its_readers_and_the_others_land(store: GraphStore) -> None:
     gate = _Gate(store)
-    write_one = store.snapshots._write_one
+    write_rows = store.snapshots._write_rows
 
-    def failing(rows, seq):
-        if rows.snapshot["id"] == "wm-bad":
+    def failing(batch, seqs):
+        if "wm-bad" in [rows.snapshot["id"] for rows in batch]:
             raise StoreError("graph store (save_grasps): disk full")
-        return write_one(rows, seq)
+        return write_rows(batch, seqs)
 
-    store.snapshots._write_one = failing  # type: ignore[method-assign]
+    store.snapshots._write_rows = failing  # type: ignore[method-assign]
     for sid in ("wm-a", "wm-bad", "wm-b"):
         store.snapshots.save_rows_later(world_model_rows(hand_world_model(sid), seq=0))
     gate.open.set()

@@ -1,11 +1,18 @@
 // The snapshots of a batch, each with its robot root and the objects it sees: their
 // pose in the robot frame (rx ... ryaw) and the catalog entry each is an instance of.
+// First the objects outside the world models that relations refer to (modelled =
+// false; stub columns: $st_uid, $st_id, $st_snapshot_id); the count that follows them
+// leaves one row, with or without stubs.
 // Snapshot columns: $id, $seq, $created_at, $scene_name, $ordered_types, $hir_length,
 // $extras, $n_objects, $n_grasps, $n_rejected, $robot_uid, $robot_name, $capability_map,
 // $T_robot_bin, $objects (1-based positions of the snapshot's objects in the object
 // columns); object columns: $o_uid, $o_id, $o_snapshot_id, $o_type, $o_shape, $o_x, $o_y,
 // $o_z, $o_yaw, $o_fragility, $o_vision_score, $o_support, $o_ordered, $o_rx, $o_ry, $o_rz,
 // $o_rroll, $o_rpitch, $o_ryaw.
+UNWIND range(1, size(CAST($st_uid AS STRING[]))) AS i
+CREATE (:Object {uid: CAST($st_uid AS STRING[])[i], id: CAST($st_id AS STRING[])[i],
+                 snapshot_id: CAST($st_snapshot_id AS STRING[])[i], modelled: false})
+WITH count(*) AS stubs
 UNWIND range(1, size(CAST($id AS STRING[]))) AS k
 CREATE (s:Snapshot {id: CAST($id AS STRING[])[k], snapshot_id: CAST($id AS STRING[])[k], seq: CAST($seq AS INT64[])[k],
                     created_at: CAST($created_at AS DOUBLE[])[k], scene_name: CAST($scene_name AS STRING[])[k],

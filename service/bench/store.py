@@ -5,21 +5,37 @@ p50/p95 (ms) of :meth:`SnapshotStore.save`, of
 :meth:`SnapshotStore.grasp_nodes` and of both together, on a temporary database that
 already holds ``retention`` snapshots (the steady state, retention deletes included).
 :func:`synthetic_world_model` builds the world models (seeded); tests use it too.
+
+``graspstrat bench store --batches 1 4 8 [--stored 0 500 2000] [--runs 200]``
+(:func:`bench_store_batches`) times instead what the store's writer thread does: it
+stores ``runs`` copies of the world model that ``POST /api/plan`` stores for the
+scene exp3-seed0, ``batch`` snapshots per transaction, on a store already holding
+``stored`` snapshots, and prints the wall and CPU time per snapshot (ms).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 import random
 import statistics
 import tempfile
 import time
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from service.capability import default_capability_map
 from service.domain.catalog import load_default_catalog
 from spatial.transforms import Pose6D
 from service.domain.world import ConstraintNode, GraspNode, Neighbour, ObjectNode, PoseNode, RejectedCandidate, RobotNode, WorldModel
+from service.domain.grasp import GraspRecord
+from service.domain.scene import load_scene
+from service.graph.rows import world_model_rows
 from service.graph.store import GraphStore
+from service.pipeline import Planner
+from service.simulation import depth_view_of_scene
 
 T_ROBOT_BIN = (1.0, 0.0, 0.0, 0.55, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -162,3 +178,69 @@ def bench_store(
         )
     return {"results": results}
 
+
+
+class _KeptWorldModel:
+    """A planner's store that keeps the world model it is given."""
+
+    def __init__(self) -> None:
+        self.snapshots = self
+        self.world_model: WorldModel | None = None
+
+    def save(self, wm: WorldModel) -> None:
+        self.world_model = wm
+
+    def grasp_nodes(self, snapshot_id: str) -> list[GraspRecord]:
+        assert self.world_model is not None
+        return [GraspRecord.from_node(g) for g in self.world_model.grasps]
+
+
+def exp3_world_model() -> WorldModel:
+    """The world model that ``POST /api/plan`` stores for the scene exp3-seed0: planned
+    from its depth view with the default ranking and the shipped capability map."""
+    doc = json.loads(resources.files("service.data").joinpath("scenarios/exp3-seed0.json").read_text())
+    scene = load_scene(doc, load_default_catalog())
+    cmap = default_capability_map()
+    kept = _KeptWorldModel()
+    planner = Planner(capability_for=lambda s: cmap, store=kept)  # type: ignore[arg-type]
+    planner.plan(scene, depth=depth_view_of_scene(scene, planner.views))
+    assert kept.world_model is not None
+    return kept.world_model
+
+
+def bench_store_batches(
+    batches: tuple[int, ...] = (1, 4, 8), *, stored: tuple[int, ...] = (0, 500, 2000), runs: int = 200,
+    world_model: WorldModel | None = None,
+) -> dict[str, Any]:
+    """Time :meth:`SnapshotStore.save_batch` (what the writer thread does) on a
+    temporary store filled with ``stored`` snapshots first, for each batch size; no
+    retention deletes happen. ``world_model`` defaults to :func:`exp3_world_model`.
+
+    Returns ``{"results": [{"stored", "batch", "runs", "wall_ms", "cpu_ms"}, ...],
+    "load_average": [1, 5, 15 min]}``; ``wall_ms``, ``cpu_ms``: per snapshot (the CPU
+    time of the whole process, Kuzu's threads included).
+    """
+    wm = world_model if world_model is not None else exp3_world_model()
+
+    def rows(sid: str):
+        return world_model_rows(dataclasses.replace(wm, id=sid), seq=0)
+
+    results = []
+    for n in stored:
+        with tempfile.TemporaryDirectory(prefix="graspstrat-bench-") as tmp:
+            store = GraphStore(Path(tmp) / "graph.kuzu", retention=n + runs * len(batches) + 1)
+            try:
+                store.catalog.seed(load_default_catalog().values())
+                for k in range(0, n, 16):
+                    store.snapshots.save_batch([rows(f"fill-{j}") for j in range(k, min(n, k + 16))])
+                for b in batches:
+                    todo = [rows(f"b{b}-{k}") for k in range(runs)]
+                    wall, cpu = time.perf_counter(), time.process_time()
+                    for k in range(0, runs, b):
+                        store.snapshots.save_batch(todo[k:k + b])
+                    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+                    results.append({"stored": n, "batch": b, "runs": runs, "wall_ms": round(wall / runs * 1e3, 3),
+                                    "cpu_ms": round(cpu / runs * 1e3, 3)})
+            finally:
+                store.close()
+    return {"results": results, "load_average": [round(x, 2) for x in os.getloadavg()]}

@@ -19,7 +19,7 @@ from service.bench.engines import run_engines_benchmark
 from service.bench.fingers import run_fingers_benchmark
 from service.bench.perception import SUITES, bin_fill_figures, run_benchmark, write_figures
 from service.bench.plan import run_plan_benchmark
-from service.bench.store import bench_store
+from service.bench.store import bench_store, bench_store_batches
 from service.cli.common import add_camera_flag, camera_from_args, csv_list, print_figures, print_table
 from service.errors import ValidationError
 
@@ -70,6 +70,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--objects", type=int, nargs="+", default=[12], help="objects per world model")
     s.add_argument("--runs", type=int, default=200)
     s.add_argument("--retention", type=int, default=200)
+    s.add_argument("--batches", type=int, nargs="+", default=None, metavar="N",
+                   help="time instead the writer thread: exp3-seed0 world models stored N per transaction")
+    s.add_argument("--stored", type=int, nargs="+", default=[0, 500, 2000],
+                   help="with --batches: snapshots stored before timing (default 0 500 2000)")
 
     lo = _bench(bench_sub, "load", cmd_load, "load test of the HTTP service on a private loopback server",
                 json_help="print one JSON object as the last line")
@@ -183,6 +187,16 @@ def cmd_perception(args: argparse.Namespace) -> int:
 
 
 def cmd_store(args: argparse.Namespace) -> int:
+    if args.batches:
+        if min(args.batches) < 1 or min(args.stored) < 0 or args.runs < 1:
+            print("error: --batches and --runs must be >= 1, --stored >= 0", file=sys.stderr)
+            return 2
+        out = bench_store_batches(tuple(args.batches), stored=tuple(args.stored), runs=args.runs)
+        _print_results(out, args.json, ["stored", "batch", "runs", "wall ms/snapshot", "CPU ms/snapshot"],
+                       lambda r: [r["stored"], r["batch"], r["runs"], r["wall_ms"], r["cpu_ms"]])
+        if not args.json:
+            print("load average", *out["load_average"])
+        return 0
     out = bench_store(tuple(args.objects), runs=args.runs, retention=args.retention)
     _print_results(
         out, args.json,

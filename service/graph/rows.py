@@ -371,19 +371,17 @@ def world_model_rows(wm: WorldModel, *, seq: int) -> WorldModelRows:
 
 
 #: The ``save_*`` queries in the order they run, each with the columns it stores and the
-#: nested columns it takes along: (field of positions, nested columns, their prefix).
-#: Stubs come first so that, in every snapshot, they precede the objects as they always did.
-BATCH_QUERIES: tuple[tuple[str, str, tuple[str, str, str] | None], ...] = (
-    ("save_stubs", "stubs", None),
-    ("save_snapshot", "snapshot", ("objects", "objects", "o_")),
-    ("save_constraints", "constraints", ("neighbours", "neighbour_constraints", "n_")),
-    ("save_grasps", "grasps", ("poses", "poses", "p_")),
-    ("save_via_pose_pose", "via_pose_pose", None),
-    ("save_via_pose_grasp", "via_pose_grasp", None),
-    ("save_neighbour_objects", "neighbour_objects", None),
-    ("save_rejected", "rejected", ("blockers", "blockers", "b_")),
-    ("save_blocked_by_constraints", "blocked_by_constraints", None),
-    ("save_actions", "actions", None),
+#: columns it takes along: (field of positions into them or None, their columns, prefix).
+BATCH_QUERIES: tuple[tuple[str, str, tuple[tuple[str | None, str, str], ...]], ...] = (
+    ("save_snapshot", "snapshot", (("objects", "objects", "o_"), (None, "stubs", "st_"))),
+    ("save_constraints", "constraints", (("neighbours", "neighbour_constraints", "n_"),)),
+    ("save_grasps", "grasps", (("poses", "poses", "p_"),)),
+    ("save_via_pose_pose", "via_pose_pose", ()),
+    ("save_via_pose_grasp", "via_pose_grasp", ()),
+    ("save_neighbour_objects", "neighbour_objects", ()),
+    ("save_rejected", "rejected", (("blockers", "blockers", "b_"),)),
+    ("save_blocked_by_constraints", "blocked_by_constraints", ()),
+    ("save_actions", "actions", ()),
 )
 
 
@@ -420,15 +418,15 @@ def batch_columns(batch: Sequence[WorldModelRows], seqs: Sequence[int]) -> list[
         if not any(p[key] for p in parts):
             continue
         cols = _joined(parts)
-        if nested is not None:
-            positions, inner_name, prefix = nested
+        for positions, inner_name, prefix in nested:
             inner = [getattr(r, inner_name) for r in batch]
-            moved: list[list[int]] = []
-            offset = 0
-            for part, rows_inner in zip(parts, inner):
-                moved.extend([[k + offset for k in ks] for ks in part[positions]] if offset else part[positions])
-                offset += len(next(iter(rows_inner.values())))
-            cols[positions] = moved
+            if positions is not None:
+                moved: list[list[int]] = []
+                offset = 0
+                for part, rows_inner in zip(parts, inner):
+                    moved.extend([[k + offset for k in ks] for ks in part[positions]] if offset else part[positions])
+                    offset += len(next(iter(rows_inner.values())))
+                cols[positions] = moved
             cols.update({prefix + k: v for k, v in _joined(inner).items()})
         cols["snapshot_ids"] = ids
         out.append((query, cols))

@@ -10,7 +10,7 @@ import threading
 
 import pytest
 
-from service.bench.store import synthetic_world_model
+from service.bench.store import bench_store_batches, synthetic_world_model
 from service.domain.world import WorldModel
 from service.errors import ConflictError, StoreError
 from service.graph import GraphStore
@@ -159,3 +159,9 @@ def test_snapshot_ids_differ_only_in_their_rows(tmp_path, catalog) -> None:
     rename = {n["id"]: n["id"].replace("wm-x", "wm-y", 1) for n in x["get"]["nodes"]}
     assert [rename[n["id"]] for n in x["get"]["nodes"]] == [n["id"] for n in y["get"]["nodes"]]
     assert len(x["get"]["relations"]) == len(y["get"]["relations"])
+
+
+def test_the_batch_benchmark_times_each_batch_size_on_each_filling() -> None:
+    out = bench_store_batches((1, 2), stored=(0, 3), runs=2, world_model=hand_world_model("wm-bench"))
+    assert [(r["stored"], r["batch"], r["runs"]) for r in out["results"]] == [(0, 1, 2), (0, 2, 2), (3, 1, 2), (3, 2, 2)]
+    assert all(r["wall_ms"] > 0 and r["cpu_ms"] >= 0 for r in out["results"]) and len(out["load_average"]) == 3

@@ -12,7 +12,9 @@ anything is written.
 query stores a whole batch at once: every row carries its snapshot id, and rows refer
 to the nodes they link by primary key (``*_uid`` columns), which are unique across
 snapshots. The queries find the nodes they link among those of the batch
-(``snapshot_id IN $snapshot_ids``) and pick each row's by its key.
+(``list_position($snapshot_ids, n.snapshot_id) > 0``; not ``IN``, with which Kuzu 0.11
+misses a node created earlier in the same transaction when the list holds one id) and
+pick each row's by its key. A batch of N snapshots runs as many statements as one.
 
 Relations may point to what the world model does not hold: an object outside the
 order becomes an ``Object`` node with ``modelled = false``, a bin wall or a table

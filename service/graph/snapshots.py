@@ -8,8 +8,9 @@ as much as deleting one). Snapshots that attempts of unfinished orders point to 
 
 Writing behind the answer: :meth:`SnapshotStore.save_rows_later` accepts a snapshot
 whose id the caller has already handed out (``POST /api/plan`` answers with it) and
-returns at once; the store's writer thread writes the accepted snapshots, several in
-one transaction when they queue up. Until a snapshot lands, its id is *pending*
+returns at once; the store's writer thread writes the accepted snapshots, all that
+queued up (up to ``batch_max``) in one transaction, with one statement per ``save_*``
+query for the whole batch (:func:`~service.graph.rows.batch_columns`). Until a snapshot lands, its id is *pending*
 (:class:`PendingWrites`): every read of it (:meth:`SnapshotStore.get`, its grasp
 nodes, ...), the snapshot list, an operator query and an attempt that refers to it
 wait until it is written, so nothing reads as missing what an answer named. A write

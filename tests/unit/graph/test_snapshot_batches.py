@@ -64,6 +64,7 @@ def stored(tmp_path, name: str, catalog, batches: list[list[WorldModel]]) -> dic
         return everything(s, [wm for batch in batches for wm in batch])
 
 
+@pytest.mark.slow
 def test_batches_read_back_as_snapshots_stored_one_at_a_time(tmp_path, catalog) -> None:
     wms = world_models()
     one_by_one = stored(tmp_path, "one", catalog, [[wm] for wm in wms])

@@ -134,6 +134,31 @@ def half_plane_depth(poly: np.ndarray, point: np.ndarray, inward: np.ndarray) ->
     return float(max(0.0, -d.min()))
 
 
+def extent_in_band(poly: np.ndarray, origin: np.ndarray, axis: np.ndarray, half_width: float) -> float:
+    """Extent (m) along unit ``axis`` (2,) of the part of a convex polygon within
+    ``half_width`` m of the line through ``origin`` (2,) along ``axis``: the length a
+    pinch closing along ``axis`` spans when its fingers reach ``half_width`` either side
+    of that line. 0 when the band misses the polygon.
+
+    An edge crossing a band border contributes its crossing point; for a convex
+    polygon the part inside the band is convex, so its extremes along ``axis`` are
+    among the vertices inside and those crossings.
+    """
+    P = np.asarray(poly, float)
+    a = np.asarray(axis, float)
+    s = (P - np.asarray(origin, float)) @ np.array([-a[1], a[0]])  # signed distance across the band
+    t = P @ a
+    keep = [t[np.abs(s) <= half_width]]
+    s2, t2 = np.roll(s, -1), np.roll(t, -1)
+    for border in (-half_width, half_width):
+        cross = (s - border) * (s2 - border) < 0.0
+        if cross.any():
+            f = (border - s[cross]) / (s2[cross] - s[cross])
+            keep.append(t[cross] + f * (t2[cross] - t[cross]))
+    inside = np.concatenate(keep)
+    return float(inside.max() - inside.min()) if inside.size else 0.0
+
+
 def swept_hull(poly: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """Convex hull (counter-clockwise) of a convex polygon and its copy moved by ``delta`` (2,).
 

@@ -18,15 +18,21 @@ Grasps:
   planned for it).
 - wall: the hand presses on the object and slides it along the wall's normal until it
   touches the wall; then grasps it with the fingers on the wall side and the approach
-  tilted toward the wall by ``wall_tilt``. Feasible when the swept path is free, the
-  arm/hand interaction region on the open side of the final position is free, and
-  every intermediate pose (every ``path_step``) and the final grasp are reachable.
+  tilted toward the wall by ``wall_tilt``. The pinch closes across the floor toward
+  the wall, so the object's extent along the normal within the fingers' band
+  (:func:`wall_pinch_span`) must fit the aperture, else ``too_large`` (a book lying
+  flat never fits: its thickness is vertical). Feasible when the swept path is free,
+  the arm/hand interaction region on the open side of the final position is free,
+  and every intermediate pose (every ``path_step``) and the final grasp are
+  reachable.
 - edge: the object lies on a table and is slid across the named edge until
   ``edge_overhang`` of it overhangs; the thumb then goes under the overhang and the
   fingers on top; the hand reaches over the edge from the table's side, its approach
-  pointing across the edge and pitched down by ``edge_pitch``. Feasible under the
-  same three conditions; the interaction region is the space beyond the edge that
-  the hand needs (overhang + a finger width deep).
+  pointing across the edge and pitched down by ``edge_pitch``. The pinch closes
+  vertically across the overhang, so the object's height must fit the aperture,
+  else ``too_large``. Feasible under the same three conditions; the interaction
+  region is the space beyond the edge that the hand needs (overhang + a finger width
+  deep).
 
 The slide of a wall or edge grasp (the contact on the object's top and every path
 pose) holds one hand orientation: the most vertical approach within
@@ -43,7 +49,7 @@ from typing import Callable
 
 import numpy as np
 
-from spatial.footprint import rectangle, swept_hull
+from spatial.footprint import extent_in_band, rectangle, swept_hull
 from spatial.transforms import Pose6D
 from service.domain.hand import HandModel
 from service.domain.scene import PlacedObject, Table, Wall
@@ -417,6 +423,17 @@ class Surroundings:
     config: PlannerConfig
 
 
+def wall_pinch_span(obj: PlacedObject, inward: np.ndarray, hand: HandModel) -> float:
+    """Extent (m) of ``obj`` that a wall pinch against the wall of unit ``inward``
+    normal (2,, bin frame) must close across: the footprint's length along the normal
+    within the fingers' band (half the HIR width either side of the line through the
+    object's centre). The slide translates the object (it does not turn it), so the
+    span at the wall is the span now. A lying box's thickness is vertical and its
+    underside on the floor: the thumb and fingers, closing across the floor toward the
+    wall, pinch its horizontal extent."""
+    return extent_in_band(obj.footprint, np.array([obj.x, obj.y]), np.asarray(inward, float), 0.5 * hand.hir_width)
+
+
 def wall_candidate(obj: PlacedObject, wall: Wall, constraint_id: str, around: Surroundings) -> Candidate | RejectedCandidate:
     """Wall grasp of ``obj`` against ``wall`` (listed as constraint ``constraint_id``)."""
     obstacles, hand, config = around.obstacles, around.hand, around.config
@@ -424,6 +441,12 @@ def wall_candidate(obj: PlacedObject, wall: Wall, constraint_id: str, around: Su
     u = -n
     gap = float(max(0.0, ((obj.footprint - wall.point) @ n).min()))
     travel = max(0.0, gap - config.wall_contact_gap)
+    span = wall_pinch_span(obj, n, hand)
+    if span > hand.max_aperture:
+        return RejectedCandidate(
+            obj.id, "wall", "too_large", (), constraint_id,
+            detail=f"{span:.3f} m across the pinch toward {wall.id} > aperture {hand.max_aperture:.3f} m",
+        )
     exclude = {obj.id, wall.id}
     blockers = _slide(obj, u, travel, obstacles, exclude)
     if blockers:
@@ -466,6 +489,11 @@ def edge_candidate(
     along = float((np.array([obj.x, obj.y]) - mid) @ te)
     if abs(along) > 0.5 * table.edge_length(side):  # type: ignore[arg-type]
         return RejectedCandidate(obj.id, "edge", "no_constraint", (), constraint_id, detail="not in front of the edge")
+    if obj.entry.height > hand.max_aperture:
+        return RejectedCandidate(
+            obj.id, "edge", "too_large", (), constraint_id,
+            detail=f"{obj.entry.height:.3f} m high across the pinch at the {side} edge of {table.id} > aperture {hand.max_aperture:.3f} m",
+        )
     exclude = {obj.id, table.id}
     blockers = _slide(obj, ne, travel, obstacles, exclude)
     if blockers:

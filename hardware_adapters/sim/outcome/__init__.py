@@ -74,7 +74,14 @@ R12 Success at the constraint. Wall: the object's footprint ends within
     it, the object falls -> failure). Otherwise ``slide_failed``; the object stays
     where the slide left it.
 R13 Pinch. At the constraint the hand pinches the object's edge: R8 and R9 apply;
-    an object thicker than ``max_aperture`` -> ``too_large``.
+    a span wider than ``max_aperture`` -> ``too_large``. Edge: the span is the
+    overhang's vertical thickness, the body's height (thumb under it, fingers on
+    top). Wall: the thumb and fingers close across the floor toward the wall, so the
+    span is the body's horizontal extent along the hand's x axis (at the reached TCP
+    pose) within the fingers' band, the HIR width ``finger_spacing + finger_width``
+    about the TCP; not its vertical thickness. A flat book (24 x 17 x 3 cm) spans
+    at least 17 cm at any yaw; a cucumber lying across the wall spans its length
+    (:func:`~hardware_adapters.sim.outcome.grasp.pinch_span`).
 
 Observers (:func:`observer_torques`): finger torques are the contact forces times the
 metacarpal lever (thumb ``F``, each finger ``F/2``) plus sensor noise; a grasp is
@@ -95,7 +102,7 @@ from hardware_adapters.sim.outcome.bodies import body_footprint, bottom_of, half
 from hardware_adapters.sim.outcome.push import push_body
 from hardware_adapters.sim.outcome.landing import DescentResult, FingerEvent, finger_landing, fingertip_discs, fingertip_height
 from hardware_adapters.sim.outcome.slide import SlideResult, constraint_ready, slide_object
-from hardware_adapters.sim.outcome.grasp import CloseResult, bodies_in_hand, constraint_close, drop_back, observer_torques, top_close
+from hardware_adapters.sim.outcome.grasp import CloseResult, bodies_in_hand, constraint_close, drop_back, observer_torques, pinch_span, top_close
 
 __all__ = [
     "CloseResult",
@@ -118,6 +125,7 @@ __all__ = [
     "half_extent_along",
     "nearest_body",
     "observer_torques",
+    "pinch_span",
     "push_body",
     "slide_object",
     "support_of",

@@ -13,7 +13,7 @@ from hardware_adapters.sim.outcome.params import GraspKind, OutcomeParams
 from hardware_adapters.sim.outcome.push import _same_level
 from hardware_adapters.sim.outcome.slide import constraint_ready
 from hardware_adapters.sim.world import SimBody, SimWorld
-from spatial.footprint import penetration
+from spatial.footprint import extent_in_band, penetration
 from spatial.hand import HandGeometry
 
 
@@ -115,6 +115,26 @@ def top_close(
                        f"captured {b.id} with {force:.1f} N (max {b.max_force:.0f} N)")
 
 
+def pinch_span(b: SimBody, T_bin_tcp: np.ndarray, geometry: HandGeometry, kind: GraspKind) -> float:
+    """R13: what a wall or edge pinch of ``b`` at the reached TCP pose ``T_bin_tcp``
+    (4, 4, bin frame) closes across, m.
+
+    Edge: the overhanging part's vertical thickness (thumb under it, fingers on top).
+    Wall: the thumb and fingers close across the floor along the hand's x axis toward
+    the wall, so the span is the body's horizontal extent along that axis within the
+    fingers' band (the HIR width about the TCP), not its vertical thickness. A hand
+    whose x axis points straight down closes vertically: the thickness again.
+    """
+    if kind != "wall":
+        return float(b.dimensions[2])
+    T = np.asarray(T_bin_tcp, float)
+    x = T[:2, 0]
+    nx = float(np.linalg.norm(x))
+    if nx < 1e-9:
+        return float(b.dimensions[2])
+    return extent_in_band(body_footprint(b), T[:2, 3], x / nx, 0.5 * geometry.hir_width)
+
+
 def constraint_close(
     world: SimWorld,
     T_bin_tcp: np.ndarray,
@@ -133,9 +153,10 @@ def constraint_close(
     b = world.bodies[bid]
     if not ok:
         return CloseResult(None, "missed", True, 0.0, False, False, 0.0, params.proximity_range, detail)
-    thick = min(b.dimensions)
+    thick = pinch_span(b, T_bin_tcp, geometry, kind)
     if thick > geometry.max_aperture:
-        return CloseResult(None, "too_large", True, 0.0, False, False, thick, 0.0, f"{bid} is too thick to pinch")
+        return CloseResult(None, "too_large", True, 0.0, False, False, thick, 0.0,
+                           f"{bid} is {thick * 100:.1f} cm across the {kind} pinch (aperture {geometry.max_aperture * 100:.1f} cm)")
     force, damaged, slip = _hold(b, stiffness, params, rng)
     return CloseResult(bid, "captured", True, force, damaged, slip, thick, 0.0,
                        f"pinched {bid} at the {kind} with {force:.1f} N")

@@ -18,6 +18,7 @@ from hardware_adapters.sim.world import SimBody, SimTable, SimWorld
 from service.domain.scene import load_scene
 from service.execution.pick import PickCommand, PickCommandError, PickSequence
 from service.simulation import SimGroundTruth, sim_world_from_scene
+from spatial.hand import HandGeometry
 from tests.doubles.scenes import load_scenario
 
 LOW, MEDIUM, HIGH = 0.2, 0.55, 0.9
@@ -365,6 +366,36 @@ def test_wall_slide_succeeds_in_free_space():
     assert out.success and out.grasp_type == "wall" and out.body_id == "cucumber", out
     assert [b.id for b in w.delivered] == ["cucumber"]
     assert out.duration_s > 5.0  # slides are slow, Cartesian-impedance moves
+
+
+def test_a_wall_pinch_closes_across_the_floor_so_a_flat_book_is_too_large():
+    # slid flush against the +y wall (wall at y = 0.2): the pinch toward the wall spans
+    # the book's 0.17 m depth, not its 0.03 m (vertical) thickness
+    w = make_world(body("book", "book", 0.0, 0.0))
+    _, _, ex = cell(w)
+    out = ex.execute(slide_command(w, "wall", (0.0, 0.0), (0.0, 0.2 - 0.085), 0.03, 0.015, object_xy=True))
+    assert out.reason == "too_large" and not out.success, out
+    assert pos(w, "book")[1] == pytest.approx(0.2 - 0.085, abs=0.005)  # the slide itself reached the wall
+    assert "book" in w.bodies and not w.delivered
+    # a cucumber lying across the pinch (along the wall normal) is too long for it as well
+    w2 = make_world(body("cucumber", "cucumber", 0.0, 0.0, yaw=math.pi / 2))
+    _, _, ex2 = cell(w2)
+    out2 = ex2.execute(slide_command(w2, "wall", (0.0, 0.0), (0.0, 0.2 - 0.11), 0.045, 0.0225, object_xy=True))
+    assert out2.reason == "too_large", out2
+
+
+def test_the_pinch_span_is_the_height_at_an_edge_and_the_extent_toward_the_wall_at_a_wall():
+    geo = HandGeometry()
+    T = tcp_down(0.0, 0.0, 0.05, yaw=0.5 * math.pi)  # x axis along +y, toward the +y wall
+    book = body("book", "book", 0.0, 0.0)
+    assert om.pinch_span(book, T, geo, "edge") == pytest.approx(0.03)
+    assert om.pinch_span(book, T, geo, "wall") == pytest.approx(0.17)
+    turned = body("book", "book", 0.0, 0.0, yaw=0.5 * math.pi)
+    assert om.pinch_span(turned, T, geo, "wall") == pytest.approx(0.24)
+    # a cucumber along the wall: its diameter; the band beside the TCP misses it
+    cuke = body("cucumber", "cucumber", 0.0, 0.0)
+    assert om.pinch_span(cuke, T, geo, "wall") == pytest.approx(0.045)
+    assert om.pinch_span(cuke, tcp_down(0.0, 0.3, 0.05, yaw=0.0), geo, "wall") == 0.0
 
 
 def test_short_slide_needs_the_contact_pose():

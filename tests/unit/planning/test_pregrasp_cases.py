@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
+from service.domain.catalog import CatalogEntry
 from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.config import DEFAULT_CONFIG
@@ -32,6 +33,15 @@ from tests.doubles import UniformMap, scene_doc
 
 WALL = {"id": "wall-ec", "kind": "wall", "side": "+y"}
 ORANGE_R = 0.039
+#: A flat case lying on the bin floor, grasped like a book by a wall or an edge pinch
+#: only, but narrow enough (8 cm) for a wall pinch along its length to close across it.
+CASE = CatalogEntry(type="case", shape="box", dimensions=(0.2, 0.08, 0.03), mass=0.2, fragility=0.2,
+                    max_force=60.0, grasp_types=("wall", "edge"), friction=0.4)
+
+
+@pytest.fixture
+def with_case(catalog):
+    return {**catalog, "case": CASE}
 
 
 def _scene(catalog, objects, constraints=(), size=(0.6, 0.4, 0.18)):
@@ -122,9 +132,9 @@ def test_without_a_wall_constraint_the_room_is_the_footprint(catalog):
 # ------------------------------------------------------------------------ relocations
 
 
-def test_a_blocker_of_a_wall_grasp_is_relocated_to_a_free_spot(catalog):
-    scene = _scene(catalog, [("b", "book", 0.0, -0.06, 0.0), ("o", "orange", 0.0, 0.12, 0.0)], [WALL])
-    actions, enabled = _relocations(scene, ["book"])
+def test_a_blocker_of_a_wall_grasp_is_relocated_to_a_free_spot(with_case):
+    scene = _scene(with_case, [("b", "case", 0.0, -0.06, 0.0), ("o", "orange", 0.0, 0.12, 0.0)], [WALL])
+    actions, enabled = _relocations(scene, ["case"])
     (a,) = actions
     (g,) = enabled
     assert (a.id, a.kind, a.object_id, a.target_id, a.enables) == (
@@ -137,44 +147,44 @@ def test_a_blocker_of_a_wall_grasp_is_relocated_to_a_free_spot(catalog):
     assert a.direction == pytest.approx(tuple(delta / a.distance))
     assert a.place_pose.z == a.pick_pose.z and a.pick_pregrasp.z > a.pick_pose.z
     assert a.opening_deg == 0.0 and a.stiffness == "medium"
-    # the orange put down there is out of the book's way
+    # the orange put down there is out of the case's way
     orange = scene.object("o")
     put = orange.footprint + delta
     room = wall_grasp_room(scene, scene.object("b"), DEFAULT_HAND, DEFAULT_CONFIG)
     assert all(penetration(p, put)[0] == 0.0 for p in room)
 
 
-def test_several_blockers_nearest_first_and_the_count_in_the_reason(catalog):
-    objs = [("b", "book", 0.0, -0.06, 0.0), ("o", "orange", -0.05, 0.12, 0.0), ("l", "lemon", 0.06, 0.12, 0.0)]
-    scene = _scene(catalog, objs, [WALL])
-    (a,), _ = _relocations(scene, ["book"])
-    assert a.object_id == "o"  # 18.7 cm from the book, the lemon 19.0 cm
+def test_several_blockers_nearest_first_and_the_count_in_the_reason(with_case):
+    objs = [("b", "case", 0.0, -0.06, 0.0), ("o", "orange", -0.05, 0.12, 0.0), ("l", "lemon", 0.06, 0.12, 0.0)]
+    scene = _scene(with_case, objs, [WALL])
+    (a,), _ = _relocations(scene, ["case"])
+    assert a.object_id == "o"  # 18.7 cm from the case, the lemon 19.0 cm
     assert a.reason == "o blocks the wall grasp of b: path_blocked (2 objects to move)"
-    assert _relocations(scene, ["book"], max_moves=1) == ([], [])
-    assert _relocations(scene, ["book"], max_rebuilds=1) == ([], [])
+    assert _relocations(scene, ["case"], max_moves=1) == ([], [])
+    assert _relocations(scene, ["case"], max_rebuilds=1) == ([], [])
 
 
-def test_an_ordered_blocker_is_left_to_its_own_delivery(catalog):
-    objs = [("b", "book", 0.0, -0.06, 0.0), ("o", "orange", -0.05, 0.12, 0.0), ("l", "lemon", 0.06, 0.12, 0.0)]
-    scene = _scene(catalog, objs, [WALL])
-    (a,), _ = _relocations(scene, ["book", "orange"])
+def test_an_ordered_blocker_is_left_to_its_own_delivery(with_case):
+    objs = [("b", "case", 0.0, -0.06, 0.0), ("o", "orange", -0.05, 0.12, 0.0), ("l", "lemon", 0.06, 0.12, 0.0)]
+    scene = _scene(with_case, objs, [WALL])
+    (a,), _ = _relocations(scene, ["case", "orange"])
     assert a.object_id == "l" and a.reason == "l blocks the wall grasp of b: path_blocked"
     # every blocker ordered: nothing to relocate
-    scene = _scene(catalog, objs[:2], [WALL])
-    assert _relocations(scene, ["book", "orange"]) == ([], [])
+    scene = _scene(with_case, objs[:2], [WALL])
+    assert _relocations(scene, ["case", "orange"]) == ([], [])
 
 
-def test_no_relocation_for_an_object_with_a_grasp_or_without_a_blocker(catalog):
-    scene = _scene(catalog, [("c", "cucumber", 0.0, -0.05, 0.0), ("o", "orange", 0.05, 0.1, 0.0)], [WALL])
+def test_no_relocation_for_an_object_with_a_grasp_or_without_a_blocker(with_case):
+    scene = _scene(with_case, [("c", "cucumber", 0.0, -0.05, 0.0), ("o", "orange", 0.05, 0.1, 0.0)], [WALL])
     assert _relocations(scene, ["cucumber"]) == ([], [])  # its top grasp is free
-    scene = _scene(catalog, [("b", "book", 0.0, -0.06, 0.0)])  # no wall listed: no blocker named
-    assert _relocations(scene, ["book"]) == ([], [])
+    scene = _scene(with_case, [("b", "case", 0.0, -0.06, 0.0)])  # no wall listed: no blocker named
+    assert _relocations(scene, ["case"]) == ([], [])
 
 
-def test_without_a_free_spot_nothing_is_relocated(catalog):
-    scene = _scene(catalog, [("b", "book", 0.0, -0.06, 0.0), ("o", "orange", 0.0, 0.12, 0.0)], [WALL])
-    assert _relocations(scene, ["book"], spot_margin=0.2) == ([], [])
-    assert _relocations(scene, ["book"], spot_tries=0) == ([], [])
+def test_without_a_free_spot_nothing_is_relocated(with_case):
+    scene = _scene(with_case, [("b", "case", 0.0, -0.06, 0.0), ("o", "orange", 0.0, 0.12, 0.0)], [WALL])
+    assert _relocations(scene, ["case"], spot_margin=0.2) == ([], [])
+    assert _relocations(scene, ["case"], spot_tries=0) == ([], [])
 
 
 # ------------------------------------------------------------------------ pushes

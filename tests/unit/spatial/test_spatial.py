@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from spatial.camera import Intrinsics, pixel_rays, project, unproject
-from spatial.footprint import CURVE_VERTICES, disc, ellipse, penetration, rectangle, swept_hull
+from spatial.footprint import CURVE_VERTICES, disc, ellipse, extent_in_band, penetration, rectangle, swept_hull
 from spatial.hand import TCP_OFFSET, HandGeometry
 from spatial.transforms import Pose6D, cross, invert, planar_transform, wrap_angle
 from spatial.walls import bin_wall_slabs, wall_excess
@@ -182,3 +182,15 @@ def test_cross_is_numpys_cross_along_the_last_axis():
     a, b = rng.normal(size=(5, 4, 3)), rng.normal(size=(4, 3))
     assert np.allclose(cross(a, b), np.cross(a, b))
     assert np.allclose(cross(a[0, 0], b[0]), np.cross(a[0, 0], b[0]))
+
+
+def test_extent_in_band_clips_the_polygon_to_the_band():
+    square = rectangle(0.0, 0.0, 0.0, 0.2, 0.2)
+    x = np.array([1.0, 0.0])
+    assert extent_in_band(square, np.zeros(2), x, 0.05) == pytest.approx(0.2)
+    assert extent_in_band(square, np.array([0.0, 0.5]), x, 0.05) == 0.0  # the band misses it
+    # a diamond: the band through its centre cuts it where the borders cross the edges
+    diamond = rectangle(0.0, 0.0, math.pi / 4, 0.2, 0.2)
+    half = 0.1 * math.sqrt(2.0)
+    assert extent_in_band(diamond, np.zeros(2), x, 0.05) == pytest.approx(2 * half)
+    assert extent_in_band(diamond, np.array([0.0, 0.1]), x, 0.02) == pytest.approx(2 * (half - 0.08))

@@ -1,7 +1,7 @@
 """The web pages in headless Chromium against a real ``graspstrat serve`` process
 (simulated cell, reference scene exp3-seed0, a bearer token configured).
 
-Shop: an order of two items of the reference scene (a cucumber and a mango) followed
+Shop: an order of two items of the reference scene (an apple and a mango) followed
 live until both are delivered. Object database:
 create (after a refused invalid entry, and after asking for the token), edit and
 delete an entry. World model: the nodes of the current snapshot drawn, a node's
@@ -52,8 +52,8 @@ def _latest_snapshot(server: ServerProcess) -> dict:
 def test_shop_orders_two_items_and_follows_them_until_delivered(new_page, web_server: ServerProcess) -> None:
     expect = _expect()
     page = new_page("/")
-    expect(page.locator("#qty-cucumber")).to_be_visible()
-    page.fill("#qty-cucumber", "1")
+    expect(page.locator("#qty-apple")).to_be_visible()
+    page.fill("#qty-apple", "1")
     page.click('button[aria-label="One more mango"]')
     expect(page.locator("#order-total")).to_have_text("2 items chosen")
     page.click("#submit-order")
@@ -72,7 +72,7 @@ def test_shop_orders_two_items_and_follows_them_until_delivered(new_page, web_se
     expect(rows).to_have_count(2)
     for i in range(2):
         expect(rows.nth(i)).to_have_attribute("data-state", "delivered")
-    assert sorted(t.strip() for t in rows.locator("td:nth-child(2)").all_inner_texts()) == ["cucumber", "mango"]
+    assert sorted(t.strip() for t in rows.locator("td:nth-child(2)").all_inner_texts()) == ["apple", "mango"]
     expect(page.locator("#robot-step")).to_contain_text("finished")
     expect(page.locator(".steps li[aria-current=step]")).to_have_text("done")
     # the event log holds what the stream told, the orders list the order
@@ -82,7 +82,7 @@ def test_shop_orders_two_items_and_follows_them_until_delivered(new_page, web_se
     with web_server.client() as c:
         order = wait_order(c, order_id, timeout=5)
     assert order["state"] == "completed"
-    assert sorted(it["type"] for it in order["items"] if it["state"] == "delivered") == ["cucumber", "mango"]
+    assert sorted(it["type"] for it in order["items"] if it["state"] == "delivered") == ["apple", "mango"]
 
 
 def test_shop_refused_order_and_failed_request_states(new_page) -> None:

@@ -13,7 +13,7 @@ from tests.doubles.server import ServerProcess, read_sse, wait_order
 
 pytestmark = pytest.mark.integration
 
-TWO_ITEMS = {"items": [{"type": "cucumber", "quantity": 1}, {"type": "mango", "quantity": 1}]}
+TWO_ITEMS = {"items": [{"type": "apple", "quantity": 1}, {"type": "mango", "quantity": 1}]}
 
 
 @pytest.fixture(scope="module")
@@ -43,14 +43,14 @@ def delivered(orders_server: ServerProcess) -> dict:
 def test_submit_answers_queued_order(delivered: dict) -> None:
     o = delivered["submitted"]
     assert o["id"].startswith("ord-") and o["state"] == "queued"
-    assert [(it["type"], it["state"]) for it in o["items"]] == [("cucumber", "pending"), ("mango", "pending")]
+    assert [(it["type"], it["state"]) for it in o["items"]] == [("apple", "pending"), ("mango", "pending")]
 
 
 def test_two_items_of_exp3_delivered_end_to_end(delivered: dict) -> None:
     final = delivered["final"]
     assert final["state"] == "completed", final.get("reason")
     assert [it["state"] for it in final["items"]] == ["delivered", "delivered"]
-    assert {it["type"] for it in final["items"]} == {"cucumber", "mango"}
+    assert {it["type"] for it in final["items"]} == {"apple", "mango"}
     assert all(it["object_id"] for it in final["items"])
     successes = [a for a in final["attempts"] if a["success"]]
     assert len(successes) == 2 and all(a["world_model_id"] for a in successes)

@@ -25,16 +25,14 @@ from service.graph.store import GraphStore
 from service.pipeline import Planner
 from service.planning.neighbours import Obstacles
 from service.planning.placement import search_placement
-from service.scenegen import generate_bin
 from tests.doubles.recorder import EventRecorder as Events
-from tests.doubles.scenes import wall_bin_doc as _doc
+from tests.doubles.scenes import load_scenario, wall_bin_doc as _doc
 
 
 def _run(planner, catalog, doc, seed=0, camera_model="ideal"):
     """One order in the rule-based cell. The pre-grasp tests see the bin through the
-    ideal camera: under the structured-light model the book of seed 44 (dark, glossy)
-    is perceived so that it has no feasible grasp at all (a perception limit, tested in
-    test_structured_light.py), and these tests are about clearing its way."""
+    ideal camera: they are about clearing the way, not about what the structured-light
+    model loses (tested in test_structured_light.py)."""
     scene = load_scene(doc, catalog)
     cell = build_sim_cell(scene, seed=seed, camera_model=camera_model)
     rec = Events()
@@ -118,20 +116,40 @@ def test_the_identical_grasp_is_never_repeated_in_an_unchanged_bin():
 # ---------------------------------------------------------------------------- pre-grasp actions
 
 
+def _ticket_behind_a_banana_doc() -> dict:
+    """exp1-edge with the table, the ticket and the banana 5 cm toward the robot and
+    10 cm toward +y, ordered: the ticket and a mango. The ticket lies on the table and
+    can only be pinched at the table's +x edge, across its 1 mm thickness; the banana
+    (not ordered) lies on its way to the edge. Where exp1-edge has them, the banana's
+    transfer to the free spot the planner picks leaves the arm's workspace."""
+    doc = load_scenario("exp1-edge")
+    doc["constraints"][0]["pose"]["x"] -= 0.05
+    doc["constraints"][0]["pose"]["y"] += 0.10
+    for o in doc["objects"]:
+        if o["id"] in ("ticket-1", "banana-1"):
+            o["pose"]["x"] -= 0.05
+            o["pose"]["y"] += 0.10
+    doc["order"] = ["ticket", "mango"]
+    return doc
+
+
 @pytest.mark.slow
-def test_book_and_mango_order_on_a_generated_bin_delivers_the_book_after_the_way_is_cleared(planner, catalog):
-    doc = generate_bin(44, n_objects=8, coverage=(0.40, 0.45), catalog=catalog)
-    doc["order"] = ["book", "mango"]
-    order, rec = _run(planner, catalog, doc, seed=44)
+def test_ticket_and_mango_order_delivers_the_ticket_by_its_edge_grasp_after_the_way_is_cleared(planner, catalog):
+    # a relocation clears the way for a grasp at a constraint: the banana is picked from
+    # the path and put down on a free spot, then the ticket is slid to the edge and pinched
+    doc = _ticket_behind_a_banana_doc()
+    order, rec = _run(planner, catalog, doc)
     states = {it.type: it.state for it in order.items}
-    assert states == {"book": "delivered", "mango": "delivered"}
+    assert states == {"ticket": "delivered", "mango": "delivered"}
     done = rec.of("pregrasp")
     assert done and all(d["outcome"] in ("pushed", "relocated") for d in done)
-    assert any(d["action_kind"] == "relocate" for d in done)
+    assert any(d["action_kind"] == "relocate" and d["object_id"] == "banana-1" for d in done)
     planned = rec.of("pregrasp_planned")
     assert all(p["action"]["enables"] == p["enables_grasp"] for p in planned)
-    book = next(a for a in order.attempts if a.success and a.grasp_type == "wall")
-    assert book.object_id.startswith("book")
+    assert any(p["action"]["enables"].startswith("ticket-1:edge") for p in planned)
+    ticket = next(a for a in order.attempts if a.success and a.grasp_type == "edge")
+    assert ticket.object_id == "ticket-1"
+    assert all(a.object_id != "banana-1" for a in order.attempts)  # moved out of the way, not delivered
     # narration is truthful: every executed grasp was announced as chosen just before
     chosen = rec.of("chosen")
     assert [c["grasp_type"] for c in chosen] == [a.grasp_type for a in order.attempts]
@@ -139,7 +157,9 @@ def test_book_and_mango_order_on_a_generated_bin_delivers_the_book_after_the_way
 
 def test_a_book_blocks_the_only_grasp_of_a_cucumber(planner, catalog):
     # the cucumber lies along the -y wall (its top grasp's fingertips land on the wall);
-    # its wall grasp toward +y is blocked by the book
+    # its wall grasp toward +y is blocked by the book. A relocation picks the blocker by
+    # a top grasp, and the book (17 cm wide, for a 13 cm aperture) has none: the book
+    # stays, the cucumber is pushed off the -y wall and taken by a top grasp
     doc = _doc("book-blocks-cucumber", [
         ("cucumber-1", "cucumber", 0.0, -0.155, 0.0),
         ("book-1", "book", 0.0, 0.07, 0.0),
@@ -152,6 +172,8 @@ def test_a_book_blocks_the_only_grasp_of_a_cucumber(planner, catalog):
     plan = planner.plan(scene, order=["cucumber"])
     first = plan["ranked"][0]
     assert first["object_id"] == "cucumber-1" and first["pregrasp_action"]["kind"] == "push"
+    assert first["pregrasp_action"]["object_id"] == "cucumber-1" and first["grasp_type"] == "top"
+    assert not [e for e in plan["ranked"] if (e.get("pregrasp_action") or {}).get("kind") == "relocate"]
     order, rec = _run(planner, catalog, doc)
     assert order.items[0].state == "delivered"
     assert [d["outcome"] for d in rec.of("pregrasp")] == ["pushed"]
@@ -177,11 +199,10 @@ def test_a_mango_pinned_against_a_wall_by_its_neighbours_is_pushed_free_and_deli
 
 @pytest.mark.slow
 def test_every_new_node_is_in_the_graph_after_a_run(tmp_path, catalog):
-    doc = generate_bin(44, n_objects=8, coverage=(0.40, 0.45), catalog=catalog)
-    doc["order"] = ["book", "mango"]
+    doc = _ticket_behind_a_banana_doc()
     with GraphStore(tmp_path / "graph.kuzu", retention=100) as store:
         planner = Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=store)
-        order, _ = _run(planner, catalog, doc, seed=44)
+        order, _ = _run(planner, catalog, doc)
         assert all(it.state == "delivered" for it in order.items)
         run = store.operator.run
         actions = run("MATCH (a:PreGraspAction)-[:MOVES]->(o:Object), (a)-[:ENABLES]->(g:Grasp) "

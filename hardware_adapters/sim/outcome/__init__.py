@@ -80,7 +80,8 @@ R13 Pinch. At the constraint the hand pinches the object's edge: R8 and R9 apply
     span is the body's horizontal extent along the hand's x axis (at the reached TCP
     pose) within the fingers' band, the HIR width ``finger_spacing + finger_width``
     about the TCP; not its vertical thickness. A flat book (24 x 17 x 3 cm) spans
-    at least 17 cm at any yaw; a cucumber lying across the wall spans its length
+    at least 17 cm at any yaw; a cucumber lying across the wall spans its length; a
+    band that misses the body (it drifted aside during the slide) -> ``missed``
     (:func:`~hardware_adapters.sim.outcome.grasp.pinch_span`).
 
 Observers (:func:`observer_torques`): finger torques are the contact forces times the

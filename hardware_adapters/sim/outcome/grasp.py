@@ -154,6 +154,9 @@ def constraint_close(
     if not ok:
         return CloseResult(None, "missed", True, 0.0, False, False, 0.0, params.proximity_range, detail)
     thick = pinch_span(b, T_bin_tcp, geometry, kind)
+    if thick <= 0.0:
+        return CloseResult(None, "missed", True, 0.0, False, False, 0.0, params.proximity_range,
+                           f"the {kind} pinch closes beside {bid}")
     if thick > geometry.max_aperture:
         return CloseResult(None, "too_large", True, 0.0, False, False, thick, 0.0,
                            f"{bid} is {thick * 100:.1f} cm across the {kind} pinch (aperture {geometry.max_aperture * 100:.1f} cm)")

@@ -398,6 +398,18 @@ def test_the_pinch_span_is_the_height_at_an_edge_and_the_extent_toward_the_wall_
     assert om.pinch_span(cuke, tcp_down(0.0, 0.3, 0.05, yaw=0.0), geo, "wall") == 0.0
 
 
+def test_a_wall_pinch_whose_fingers_close_beside_the_body_misses_it():
+    # a cucumber lying across the +y wall (at y = 0.2), against it: pinched at its centre
+    # the fingers' band spans its length; 7 cm along the wall from it (within the
+    # identify radius) the band, 4.1 cm either side of the TCP, passes its 2.25 cm radius by
+    w = make_world(body("cucumber", "cucumber", 0.0, 0.2 - 0.11 - 0.001, yaw=0.5 * math.pi))
+    geo, rng = HandGeometry(), np.random.default_rng(0)
+    for dx, reason in ((0.0, "too_large"), (0.05, "too_large"), (0.07, "missed")):
+        T = tcp_down(dx, 0.2 - 0.11, 0.0225, yaw=0.5 * math.pi)
+        out = om.constraint_close(w, T, geo, "wall", LOW, om.DEFAULT_PARAMS, rng)
+        assert out.reason == reason, (dx, out)
+
+
 def test_short_slide_needs_the_contact_pose():
     # 1 cm from the wall: the planner's path is one pose; its start must be given
     def run(**kw):

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Mutation testing (mutmut 3) of the planning core, the operator-query guard, the
-# order runner and the pick sequence; configured in pyproject.toml [tool.mutmut].
+# order runner, the pick sequence and the finger position planner; configured in pyproject.toml [tool.mutmut].
 # Slow: minutes per module on two cores; not part of CI.
 #
 #   tools/mutation.sh                       every configured module
@@ -19,6 +19,9 @@ modules=(
     service.planning.poses service.planning.neighbours service.planning.world_model
     service.planning.feasibility service.planning.placement service.planning.pregrasp
     service.execution.runner service.execution.pick
+    service.planning.fingers.checks service.planning.fingers.config service.planning.fingers.draw
+    service.planning.fingers.image service.planning.fingers.inputs service.planning.fingers.planner
+    service.planning.fingers.results service.planning.fingers.search service.planning.fingers.trigger
 )
 if [[ "${1:-}" == "--report" ]]; then
     shift

@@ -1,6 +1,8 @@
 """Score per module of the last mutmut run (read from mutants/*.meta).
 
 Usage: python tools/mutation_report.py [MODULE ...]   (dotted names, e.g. service.graph.readonly)
+       python tools/mutation_report.py --names [MODULE ...]   the mutants of those modules that
+           survived, ended otherwise or have not run yet, one name a line (for ``mutmut run``)
 
 Score = killed / (killed + survived + timeout + suspicious); mutants that no test
 reaches ("no tests") count as survivors. Prints the survivors' names for
@@ -24,7 +26,17 @@ def module_of(meta: Path) -> str:
 
 
 def main(argv: list[str]) -> int:
-    wanted = set(argv)
+    names_only = bool(argv) and argv[0] == "--names"
+    wanted = set(argv[1:] if names_only else argv)
+    if names_only:
+        for meta in sorted(Path("mutants").rglob("*.py.meta")):
+            if wanted and module_of(meta) not in wanted:
+                continue
+            codes = json.loads(meta.read_text())["exit_code_by_key"]
+            for name, c in codes.items():
+                if c is None or c not in KILLED | {34}:
+                    print(name)
+        return 0
     total = Counter()
     print(f"{'module':34} {'killed':>6} {'survived':>8} {'other':>6} {'score':>7}")
     for meta in sorted(Path("mutants").rglob("*.py.meta")):

@@ -21,11 +21,22 @@ import numpy as np
 CURVE_VERTICES = 24
 
 
+def _unit_curve(n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """cos and sin (n,) of the n-gon's vertex angles and its area-preserving scale."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return np.cos(t), np.sin(t), math.sqrt(2.0 * math.pi / (n * math.sin(2.0 * math.pi / n)))
+
+
+_UNIT_CURVE = _unit_curve(CURVE_VERTICES)
+
+
 def _curve_local(a: float, b: float, n: int) -> np.ndarray:
     """(n, 2) area-preserving n-gon of the ellipse with semi-axes ``a`` (x), ``b`` (y)."""
-    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
-    scale = math.sqrt(2.0 * math.pi / (n * math.sin(2.0 * math.pi / n)))
-    return np.stack([a * scale * np.cos(t), b * scale * np.sin(t)], axis=1)
+    cos, sin, scale = _UNIT_CURVE if n == CURVE_VERTICES else _unit_curve(n)
+    local = np.empty((n, 2))
+    local[:, 0] = a * scale * cos
+    local[:, 1] = b * scale * sin
+    return local
 
 
 def _place(local: np.ndarray, cx: float, cy: float, yaw: float) -> np.ndarray:
@@ -76,6 +87,28 @@ def edge_normals(poly: np.ndarray) -> np.ndarray:
     n[-1, 0] = poly[0, 1] - poly[-1, 1]
     n[-1, 1] = poly[-1, 0] - poly[0, 0]
     return n / np.maximum(np.sqrt((n * n).sum(axis=1)), 1e-15)[:, None]
+
+
+#: Lower and upper corner (2,) each of an axis-aligned box (m).
+MitredBox = tuple[np.ndarray, np.ndarray]
+
+
+def mitred_box(poly: np.ndarray, r: float, normals: np.ndarray | None = None, pad: float = 1e-7) -> MitredBox | None:
+    """Lower and upper corner (2,) of the box around a convex CCW polygon offset by
+    ``r`` (m) along each edge normal (its mitred offset), padded by ``pad`` (m); None
+    when an edge turns back on the one before it (a sliver whose offset corner runs
+    off). ``normals``: the polygon's :func:`edge_normals`, when known."""
+    n = edge_normals(poly) if normals is None else normals
+    edge = (n * n).sum(axis=1) > 0.5  # zero-length edges have no normal and bound nothing
+    if edge.sum() < 3:
+        return None
+    n, v = n[edge], poly[edge]  # each kept edge and the vertex it starts at
+    prev = np.concatenate([n[-1:], n[:-1]])  # the kept edge before each
+    turn = 1.0 + (prev * n).sum(axis=1)
+    if (turn < 1e-6).any():
+        return None
+    corners = v + r * (prev + n) / turn[:, None]
+    return corners.min(axis=0) - pad, corners.max(axis=0) + pad
 
 
 def contains(poly: np.ndarray, x: float, y: float) -> bool:

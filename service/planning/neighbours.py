@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spatial.footprint import bounding_radius, disc, edge_normals, half_plane_depth, penetration, rectangle
+from spatial.footprint import MitredBox, bounding_radius, disc, edge_normals, half_plane_depth, mitred_box, penetration, rectangle
 from service.domain.scene import PlacedObject, ResolvedScene
 
 
@@ -44,6 +44,7 @@ class Obstacles:
         self._polys = [o.footprint for o in objs]
         self._normals = [edge_normals(p) for p in self._polys]
         self._table_normals = {t.id: edge_normals(t.polygon) for t in scene.tables}
+        self._mitred: dict[tuple[int, float], MitredBox | None] = {}
         self._tops = np.array([o.z + 0.5 * o.entry.height for o in objs])
         self._ids = [o.id for o in objs]
         if objs:  # every footprint's vertices in one array, each object's a run of rows
@@ -75,6 +76,14 @@ class Obstacles:
     def normals(self) -> list[np.ndarray]:
         """(N_i, 2) edge normals of each object's footprint, in ``scene.objects`` order."""
         return self._normals
+
+    def mitred_box(self, i: int, r: float) -> MitredBox | None:
+        """:func:`~spatial.footprint.mitred_box` of object ``i``'s footprint (``scene.objects``
+        order) offset by ``r`` m, computed once per object and offset."""
+        key = (i, r)
+        if key not in self._mitred:
+            self._mitred[key] = mitred_box(self._polys[i], r, self._normals[i])
+        return self._mitred[key]
 
     def hits(
         self,
@@ -189,7 +198,7 @@ def pinned_under_fingertips(
             body = obstacles.scene.objects[i]
             if body.id in exclude:
                 continue
-            depth, u = penetration(disc(float(tip[0]), float(tip[1]), r), body.footprint)
+            depth, u = penetration(disc(float(tip[0]), float(tip[1]), r), body.footprint, other_normals=obstacles.normals[i])
             if depth <= obstacles.tolerance:
                 continue
             for w in walls:

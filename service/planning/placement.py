@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spatial.footprint import edge_normals
+from spatial.footprint import MitredBox, edge_normals, mitred_box
 from service.domain.hand import HandModel
 from service.domain.scene import PlacedObject
 from service.planning.fingers.search import candidate_angles, rotation_limit_deg
@@ -168,7 +168,7 @@ def search_placement(
         if body.id == obj.id:
             continue
         ids.append(body.id)
-        depths.append(_fingertip_depth(tx, ty, body.footprint, r, obstacles.normals[int(i)]))
+        depths.append(_depth_in_box(tx, ty, body.footprint, r, obstacles.normals[int(i)], obstacles.mitred_box(int(i), r)))
         bound.append(bool(obstacles.wall_gaps[int(i)] < hand.finger_width + CONTACT_TOLERANCE))
     if depths:
         d = np.stack(depths)  # (N, L, K, 3)
@@ -227,34 +227,22 @@ def _fingertip_depth(
     an edge's line) are computed; every other depth is 0, as the full formula gives.
     """
     n = edge_normals(poly) if normals is None else normals
-    box = _mitred_box(poly, r, n)
+    return _depth_in_box(x, y, poly, r, n, mitred_box(poly, r, n))
+
+
+def _depth_in_box(
+    x: np.ndarray, y: np.ndarray, poly: np.ndarray, r: float, normals: np.ndarray, box: MitredBox | None
+) -> np.ndarray:
+    """:func:`_fingertip_depth` with the polygon's :func:`mitred_box` at ``r`` (m) known
+    (None: every point computed)."""
     if box is None:
-        return np.maximum(0.0, r - _signed_distance(x, y, poly, n))
+        return np.maximum(0.0, r - _signed_distance(x, y, poly, normals))
     depth = np.zeros(np.shape(x))
     (x0, y0), (x1, y1) = box
     inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
     if inside.any():
-        depth[inside] = np.maximum(0.0, r - _signed_distance(x[inside], y[inside], poly, n))
+        depth[inside] = np.maximum(0.0, r - _signed_distance(x[inside], y[inside], poly, normals))
     return depth
-
-
-def _mitred_box(
-    poly: np.ndarray, r: float, normals: np.ndarray | None = None, pad: float = 1e-7
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Lower and upper corner (2,) of the box around the polygon offset by ``r`` along
-    each edge normal, padded by ``pad`` (m); None when an edge turns back on the one
-    before it (a sliver whose offset corner runs off)."""
-    n = edge_normals(poly) if normals is None else normals
-    edge = (n * n).sum(axis=1) > 0.5  # zero-length edges have no normal and bound nothing
-    if edge.sum() < 3:
-        return None
-    n, v = n[edge], poly[edge]  # each kept edge and the vertex it starts at
-    prev = np.roll(n, 1, axis=0)
-    turn = 1.0 + (prev * n).sum(axis=1)
-    if (turn < 1e-6).any():
-        return None
-    corners = v + r * (prev + n) / turn[:, None]
-    return corners.min(axis=0) - pad, corners.max(axis=0) + pad
 
 
 def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from service.planning.placement import _fingertip_depth, _mitred_box, _signed_distance
-from spatial.footprint import convex_hull
+from service.planning.placement import _fingertip_depth, _signed_distance
+from spatial.footprint import convex_hull, edge_normals, mitred_box
 
 R = 0.011
 
@@ -52,8 +52,37 @@ def test_a_point_beyond_a_sharp_corner_by_more_than_the_radius_keeps_its_depth()
 
 def test_the_box_holds_the_mitred_corners_and_refuses_a_sliver() -> None:
     square = np.array([[0.0, 0.0], [0.05, 0.0], [0.05, 0.05], [0.0, 0.05]])
-    lo, hi = _mitred_box(square, R)
+    lo, hi = mitred_box(square, R)
     np.testing.assert_allclose(lo, [-R, -R], atol=1e-6)
     np.testing.assert_allclose(hi, [0.05 + R, 0.05 + R], atol=1e-6)
     sliver = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.0]])
-    assert _mitred_box(sliver, R) is None
+    assert mitred_box(sliver, R) is None
+
+
+def _box_by_roll(poly: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mitred box by the formula with each kept edge's predecessor from np.roll."""
+    n = edge_normals(poly)
+    edge = (n * n).sum(axis=1) > 0.5
+    if edge.sum() < 3:
+        return None
+    n, v = n[edge], poly[edge]
+    prev = np.roll(n, 1, axis=0)
+    turn = 1.0 + (prev * n).sum(axis=1)
+    if (turn < 1e-6).any():
+        return None
+    corners = v + r * (prev + n) / turn[:, None]
+    return corners.min(axis=0) - 1e-7, corners.max(axis=0) + 1e-7
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_box_equals_the_rolled_formula_on_varied_polygons(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    sliver = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.0]])
+    for poly in _polygons(rng) + [sliver]:
+        for r in (0.0, R, 0.03):
+            got, want = mitred_box(poly, r), _box_by_roll(poly, r)
+            if want is None:
+                assert got is None
+            else:
+                np.testing.assert_array_equal(got[0], want[0])
+                np.testing.assert_array_equal(got[1], want[1])

@@ -14,7 +14,7 @@ import pytest
 from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.neighbours import Hit, Obstacles, pinned_under_fingertips, wall_clearing_shift
-from spatial.footprint import rectangle
+from spatial.footprint import mitred_box, rectangle
 from tests.doubles.scenes import scene_doc
 
 TABLE_A = {"id": "table-a", "kind": "table", "pose": {"x": -0.2, "y": 0.0, "yaw": 0.0}, "size": [0.1, 0.1, 0.05], "edges": ["+x"]}
@@ -183,3 +183,16 @@ def test_a_fingertip_one_width_past_a_pinned_object_does_not_touch_it(catalog):
     thumb_x = ox + 0.039 + DEFAULT_HAND.finger_width
     tips = _tips_at(thumb_x + 0.5 * DEFAULT_HAND.thumb_to_fingers, 0.0)
     assert pinned_under_fingertips(Obstacles(sc), tips, DEFAULT_HAND.finger_width, support_height=0.0, exclude=set()) == ()
+
+
+def test_each_objects_mitred_box_is_its_footprints_for_every_offset(catalog):
+    sc = _scene(catalog, [("a", "apple", -0.1, 0.0, 0.0), ("b", "book", 0.15, 0.05, 0.4)])
+    obs = Obstacles(sc)
+    for r in (0.0, 0.011, 0.02):
+        for i, body in enumerate(sc.objects):
+            lo, hi = obs.mitred_box(i, r)
+            want_lo, want_hi = mitred_box(body.footprint, r)
+            np.testing.assert_array_equal(lo, want_lo)
+            np.testing.assert_array_equal(hi, want_hi)
+            assert obs.mitred_box(i, r) is obs.mitred_box(i, r)
+    assert obs.mitred_box(1, 0.02)[1][0] > obs.mitred_box(1, 0.011)[1][0]

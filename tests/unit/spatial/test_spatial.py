@@ -194,3 +194,20 @@ def test_extent_in_band_clips_the_polygon_to_the_band():
     half = 0.1 * math.sqrt(2.0)
     assert extent_in_band(diamond, np.zeros(2), x, 0.05) == pytest.approx(2 * half)
     assert extent_in_band(diamond, np.array([0.0, 0.1]), x, 0.02) == pytest.approx(2 * (half - 0.08))
+
+
+def test_discs_and_ellipses_equal_the_area_preserving_formula_and_are_writable():
+    for a, b, n, cx, cy, yaw in [(0.03, 0.03, 24, 0.1, -0.2, 0.0), (0.05, 0.02, 24, -0.1, 0.05, 0.7), (0.011, 0.011, 12, 0.0, 0.0, 0.0)]:
+        t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+        scale = math.sqrt(2.0 * math.pi / (n * math.sin(2.0 * math.pi / n)))
+        local = np.stack([a * scale * np.cos(t), b * scale * np.sin(t)], axis=1)
+        c, s = math.cos(yaw), math.sin(yaw)
+        for _ in range(2):  # a second call gives the same polygon
+            e = ellipse(cx, cy, yaw, 2 * a, 2 * b, n)
+            np.testing.assert_array_equal(e, local @ np.array([[c, s], [-s, c]]) + np.array([cx, cy]))
+            e[0, 0] = 1.0  # each call's polygon is the caller's own
+        if a == b:
+            d = disc(cx, cy, a, n)
+            np.testing.assert_array_equal(d, local + np.array([cx, cy]))
+            d[0, 0] = 1.0
+            np.testing.assert_array_equal(disc(cx, cy, a, n), local + np.array([cx, cy]))

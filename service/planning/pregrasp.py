@@ -295,10 +295,12 @@ def plan_pushes(
     enabled: list[GraspNode] = []
     # an object with a grasp it can take now (fingers free, or a wall or edge grasp) needs no push
     ready = {g.object_id for g in wm.grasps if not g.requires_action and (g.grasp_type != "top" or g.finger_feasible)}
+    geometry: Obstacles | None = None  # the scene's, shared by every push looked for
     for g in wm.grasps:
         if g.grasp_type != "top" or g.finger_feasible or g.requires_action or g.object_id in ready:
             continue
-        found = push_off_wall(scene, g, capability, hand, config, wm.id, limits)
+        geometry = geometry if geometry is not None else Obstacles(scene)
+        found = push_off_wall(scene, g, capability, hand, config, wm.id, limits, geometry=geometry)
         if found is not None:
             actions.append(found[0])
             enabled.append(found[1])
@@ -398,6 +400,7 @@ def push_off_wall(
     fan_deg: Sequence[float] = PUSH_FAN_DEG,
     max_rebuilds: int = 3,
     mass_limit: float = PUSH_MASS_LIMIT,
+    geometry: Obstacles | None = None,
 ) -> tuple[PreGraspAction, GraspNode] | None:
     """The push of :func:`plan_pushes` for one top grasp node ``g`` whose fingertips
     enter a wall, with the finger-feasible grasp it gives the object (id suffixed
@@ -412,7 +415,8 @@ def push_off_wall(
     (:func:`_shove`, ``mass_limit`` kg in all), and the world model rebuilt after
     the push (at most ``max_rebuilds`` times) gives the object a finger-feasible top
     grasp. ``enables``/``target_id`` name another grasp the push prepares (a
-    relocation's), by default the pushed object's own."""
+    relocation's), by default the pushed object's own. ``geometry``: the
+    :class:`Obstacles` of ``scene``, when the caller has it already."""
     o = scene.object(g.object_id)
     c, s_ = math.cos(g.finger_yaw), math.sin(g.finger_yaw)
     tips = hand.fingertips(0.0, g.finger_opening) @ np.array([[c, s_], [-s_, c]]) + np.array([g.grasp_pose.x, g.grasp_pose.y])
@@ -422,7 +426,6 @@ def push_off_wall(
     combined = sum((lack + limits.clearance) * np.asarray(w.inward, float) for w, lack in lacks)
     base = math.atan2(float(combined[1]), float(combined[0]))
     rebuilds = 0
-    geometry: Obstacles | None = None
     for turn in fan_deg:
         ang = base + math.radians(turn)
         u = np.array([math.cos(ang), math.sin(ang)])

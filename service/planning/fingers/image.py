@@ -160,15 +160,18 @@ def heights_above_support(
     depth <= 0)."""
     inside = window.clipped(image_box(k))
     rel = np.full(window.shape, np.nan, dtype=np.float64)
-    d = np.asarray(depth[inside.v0 : inside.v1, inside.u0 : inside.u1], dtype=np.float64)
-    if d.size:
+    rows, cols = inside.shape
+    if rows > 0 and cols > 0:
+        out = inside.sub(rel, window)  # a view of rel, filled in place
+        out[...] = depth[inside.v0 : inside.v1, inside.u0 : inside.u1]
         R = T_bin_camera[:3, :3]
         xu = (np.arange(inside.u0, inside.u1, dtype=np.float64) - k.cx) / k.fx
         yv = (np.arange(inside.v0, inside.v1, dtype=np.float64) - k.cy) / k.fy
         ray_z = R[2, 0] * xu[None, :] + R[2, 1] * yv[:, None] + R[2, 2]
         with np.errstate(invalid="ignore"):
-            dd = np.where(d > 0.0, d, np.nan)
-        inside.sub(rel, window)[...] = dd * ray_z + (T_bin_camera[2, 3] - support_height)
+            out[~(out > 0.0)] = np.nan
+        out *= ray_z
+        out += T_bin_camera[2, 3] - support_height
     return rel
 
 

@@ -17,6 +17,7 @@ from service.domain.catalog import CatalogEntry
 from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.config import DEFAULT_CONFIG
+from service.planning.neighbours import Obstacles
 from service.planning.pregrasp import (
     PushLimits,
     _lacks,
@@ -232,6 +233,16 @@ def test_a_push_for_another_grasp_names_it(catalog):
     a, e = push_off_wall(scene, g, UniformMap(), DEFAULT_HAND, DEFAULT_CONFIG, "wm", enables="b:wall", target_id="b")
     assert (a.id, a.enables, a.target_id, a.object_id) == ("o:push:b:wall", "b:wall", "b", "o")
     assert e.requires_action == a.id and e.id == "o:top@push"
+
+
+def test_a_push_with_the_scenes_obstacle_index_given_is_the_push_without(catalog):
+    scene = _corner(catalog)
+    (g,) = _wm(scene).grasps
+    args = (scene, g, UniformMap(), DEFAULT_HAND, DEFAULT_CONFIG, "wm")
+    a, e = push_off_wall(*args)
+    a2, e2 = push_off_wall(*args, geometry=Obstacles(scene))
+    assert a2.to_dict() == a.to_dict()
+    assert (e2.id, e2.grasp_pose, e2.finger_yaw, e2.finger_feasible) == (e.id, e.grasp_pose, e.finger_yaw, True)
 
 
 def test_no_push_beyond_the_longest_or_without_a_rebuild(catalog):

@@ -251,4 +251,8 @@ def _signed_distance(x: np.ndarray, y: np.ndarray, poly: np.ndarray, normals: np
     (``normals``: the polygon's :func:`edge_normals`, when known)."""
     n = edge_normals(poly) if normals is None else normals
     off = (poly * n).sum(axis=1)  # n_e . v_e
-    return (x[..., None] * n[:, 0] + y[..., None] * n[:, 1] - off).max(axis=-1)
+    lead = (-1,) + (1,) * np.ndim(x)  # edges first: each edge's distances one contiguous run
+    dist = n[:, 0].reshape(lead) * x  # (E, *x.shape)
+    dist += n[:, 1].reshape(lead) * y
+    dist -= off.reshape(lead)
+    return dist.max(axis=0)

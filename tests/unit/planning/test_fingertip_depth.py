@@ -86,3 +86,15 @@ def test_the_box_equals_the_rolled_formula_on_varied_polygons(seed: int) -> None
             else:
                 np.testing.assert_array_equal(got[0], want[0])
                 np.testing.assert_array_equal(got[1], want[1])
+
+
+@pytest.mark.parametrize("shape", [(7,), (3, 5), (4, 9, 3)])
+def test_the_signed_distance_equals_the_per_point_edge_maximum(shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(len(shape))
+    for poly in _polygons(rng)[::10]:
+        x, y = rng.uniform(-0.35, 0.35, size=(2, *shape))
+        n = edge_normals(poly)
+        off = (poly * n).sum(axis=1)
+        want = (x[..., None] * n[:, 0] + y[..., None] * n[:, 1] - off).max(axis=-1)
+        np.testing.assert_array_equal(_signed_distance(x, y, poly), want)
+        np.testing.assert_array_equal(_signed_distance(x, y, poly, n), want)

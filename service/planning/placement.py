@@ -179,14 +179,14 @@ def search_placement(
         d = None
         tip_cost = np.zeros(tx.shape)
         tip_overlap = np.zeros(tx.shape)
-    min_clear = clearance.min(axis=2)  # (L, K)
+    min_clear = np.minimum(np.minimum(clearance[..., 0], clearance[..., 1]), clearance[..., 2])  # (L, K): of the 3 tips
     # a turn of an elongated ellipsoid beyond its shape's own limit (held by its rounded
     # ends) is a candidate only with every fingertip a finger width off the walls and tables
     shape_limit = rotation_limit_deg(obj.entry.shape, obj.entry.dimensions) if obj.entry.shape == "ellipsoid" else None
     beyond = np.abs(dev_deg) > (np.inf if shape_limit is None else shape_limit)  # (K,)
     allowed = ~beyond[None, :] | (min_clear >= hand.finger_width)  # (L, K)
     feasible = allowed & (min_clear >= 0.0)
-    cost = tip_cost.sum(axis=2) + np.maximum(0.0, wall_margin - min_clear)
+    cost = (tip_cost[..., 0] + tip_cost[..., 1] + tip_cost[..., 2]) + np.maximum(0.0, wall_margin - min_clear)
     flat_cost = np.where(feasible, cost, np.inf).ravel()
     if np.isfinite(flat_cost).any():
         k = int(np.argmin(flat_cost))

@@ -49,10 +49,10 @@ from service.simulation import depth_view_of_scene
 log = logging.getLogger(__name__)
 
 
-class _KeptSnapshot:
-    """The planner's store inside a worker: keeps the world model it is given, with the
-    checked columns the graph store writes, and answers its grasp records (what the
-    graph store reads back)."""
+class KeptSnapshot:
+    """A planner's snapshots that store nothing (as in a planning worker): they keep
+    the last world model given, with the checked columns the graph store writes, and
+    answer its grasp records (what the graph store reads back)."""
 
     def __init__(self) -> None:
         self.world_model: WorldModel | None = None
@@ -67,9 +67,11 @@ class _KeptSnapshot:
         return [GraspRecord.from_node(g) for g in self.world_model.grasps]
 
 
-class _WorkerStore:
+class KeepingStore:
+    """The store of a planner whose world models are kept, not stored (:class:`KeptSnapshot`)."""
+
     def __init__(self) -> None:
-        self.snapshots = _KeptSnapshot()
+        self.snapshots = KeptSnapshot()
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,7 @@ def _init_worker(cache_dir: str | None, hand: Any, config: Any, tcp_offset: floa
         _maps.default().prepare()
     except CapabilityMapError:
         log.warning("no current default capability map in the package", exc_info=True)
-    _planner = Planner(capability_for=resolver, hand=hand, config=config, store=_WorkerStore())  # type: ignore[arg-type]
+    _planner = Planner(capability_for=resolver, hand=hand, config=config, store=KeepingStore())  # type: ignore[arg-type]
 
 
 def _plan_in_worker(
@@ -103,7 +105,7 @@ def _plan_in_worker(
     (class name, field, message))`` for a scene that breaks the rules (the project's
     errors do not pickle)."""
     assert _planner is not None and _maps is not None, "the worker was not initialised"
-    kept: _KeptSnapshot = _planner.store.snapshots  # type: ignore[union-attr]
+    kept: KeptSnapshot = _planner.store.snapshots  # type: ignore[union-attr]
     kept.world_model, kept.rows = None, None
     try:
         scene = load_scene(doc, catalog)

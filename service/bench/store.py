@@ -26,11 +26,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from service.api.plan_pool import KeepingStore
 from service.capability import default_capability_map
 from service.domain.catalog import load_default_catalog
 from spatial.transforms import Pose6D
 from service.domain.world import ConstraintNode, GraspNode, Neighbour, ObjectNode, PoseNode, RejectedCandidate, RobotNode, WorldModel
-from service.domain.grasp import GraspRecord
 from service.domain.scene import load_scene
 from service.graph.rows import world_model_rows
 from service.graph.store import GraphStore
@@ -179,33 +179,17 @@ def bench_store(
     return {"results": results}
 
 
-
-class _KeptWorldModel:
-    """A planner's store that keeps the world model it is given."""
-
-    def __init__(self) -> None:
-        self.snapshots = self
-        self.world_model: WorldModel | None = None
-
-    def save(self, wm: WorldModel) -> None:
-        self.world_model = wm
-
-    def grasp_nodes(self, snapshot_id: str) -> list[GraspRecord]:
-        assert self.world_model is not None
-        return [GraspRecord.from_node(g) for g in self.world_model.grasps]
-
-
 def exp3_world_model() -> WorldModel:
     """The world model that ``POST /api/plan`` stores for the scene exp3-seed0: planned
     from its depth view with the default ranking and the shipped capability map."""
     doc = json.loads(resources.files("service.data").joinpath("scenarios/exp3-seed0.json").read_text())
     scene = load_scene(doc, load_default_catalog())
     cmap = default_capability_map()
-    kept = _KeptWorldModel()
+    kept = KeepingStore()
     planner = Planner(capability_for=lambda s: cmap, store=kept)  # type: ignore[arg-type]
     planner.plan(scene, depth=depth_view_of_scene(scene, planner.views))
-    assert kept.world_model is not None
-    return kept.world_model
+    assert kept.snapshots.world_model is not None
+    return kept.snapshots.world_model
 
 
 def bench_store_batches(

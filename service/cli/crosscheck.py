@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_crosscheck(args: argparse.Namespace) -> int:
     if args.scenes < 1:
         raise ValidationError("--scenes", "must be >= 1")
-    s = crosscheck(range(args.seed, args.seed + args.scenes)).summary()
+    s = crosscheck(range(args.seed, args.seed + args.scenes), suite=args.suite).summary()
     m = s["confusion"]
     if args.json:  # stdout holds the JSON document alone
         print(json.dumps(s))
@@ -35,6 +35,10 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     for kind, rows in sorted(s["disagreements"].items()):
         for key, n in sorted(rows.items(), key=lambda kv: -kv[1]):
             print(f"  {key}: {n}")
+    split = [p for p in s["pairs"] if (p["sim"] == "delivered") != (p["mujoco"] == "delivered")]
+    for p in split[:20]:
+        print(f"  seed {p['seed']} {p['object_id']} {p['grasp_type']} at stiffness {p['stiffness']:.2f}: "
+              f"sim {p['sim']} ({p['sim_detail']}) / mujoco {p['mujoco']} ({p['mujoco_detail']})")
     print(f"mujoco attempt wall p50 {s['mujoco_attempt_wall_s_p50']:.2f} s, p95 {s['mujoco_attempt_wall_s_p95']:.2f} s; "
           f"build p50 {s['mujoco_build_ms_p50']:.1f} ms")
     return 0

@@ -1,8 +1,8 @@
 """Two judges for one figure: every planned attempt replayed in the MuJoCo cell.
 
-For each generated bin (Experiment III's generator, :func:`service.scenegen.generate_bin`)
-the order runs in the rule-based cell as in ``evaluate``; before each attempt the true
-world is copied and the same plan entry and stiffness are executed in a fresh MuJoCo
+For each generated bin of a suite (:func:`service.execution.suites.suite_bin`) the
+order runs in the rule-based cell as in ``evaluate``; before each attempt the true world
+is copied and the same plan entry and stiffness are executed in a fresh MuJoCo
 cell built from that copy (:func:`~service.execution.cell.build_mujoco_cell`). The
 rule-based cell then executes it and the order goes on with its verdict. Both
 outcomes are compared: delivered or not.
@@ -21,7 +21,7 @@ from service.execution.cell import build_mujoco_cell, build_sim_cell
 from service.execution.orders import order_from_types
 from service.execution.runner import OrderRunner
 from service.pipeline import Planner
-from service.scenegen import generate_bin
+from service.execution.suites import suite_bin
 
 
 @dataclass
@@ -32,6 +32,10 @@ class Pair:
     mujoco: str
     mujoco_wall_s: float
     mujoco_cpu_s: float = 0.0
+    object_id: str = ""
+    stiffness: float = 0.0
+    sim_detail: str = ""
+    mujoco_detail: str = ""
 
 
 @dataclass
@@ -67,14 +71,19 @@ class CrossCheck:
         }
 
 
-def crosscheck(seeds, *, n_objects: int = 12, order_size: int = 5) -> CrossCheck:
-    """Run the orders of ``seeds`` in the rule-based cell, replaying each attempt in MuJoCo."""
+def crosscheck(seeds, *, suite: str = "exp3", n_objects: int = 12, order_size: int = 5) -> CrossCheck:
+    """Run the orders of the bins of ``suite`` (:mod:`service.execution.suites`) for
+    ``seeds`` in the rule-based cell, replaying each attempt in MuJoCo.
+
+    Raises:
+        ValidationError: an unknown suite name.
+    """
 
     catalog = load_default_catalog()
     planner = Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=None)
     result = CrossCheck()
     for seed in seeds:
-        doc = generate_bin(seed=seed, n_objects=n_objects, catalog=catalog, order_size=order_size)
+        doc = suite_bin(suite, seed, catalog, n_objects=n_objects, order_size=order_size)
         scene = load_scene(doc, catalog)
         cell = build_sim_cell(scene, seed=seed)
         sim_execute = cell.execute
@@ -88,7 +97,8 @@ def crosscheck(seeds, *, n_objects: int = 12, order_size: int = 5) -> CrossCheck
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             twin.close()
             s = _run(entry, stiffness)
-            result.pairs.append(Pair(_seed, entry["grasp_type"], s.reason, m.reason, wall, cpu))
+            result.pairs.append(Pair(_seed, entry["grasp_type"], s.reason, m.reason, wall, cpu,
+                                     entry["object_id"], float(stiffness), s.detail, m.detail))
             return s
 
         cell.execute = execute  # type: ignore[method-assign]

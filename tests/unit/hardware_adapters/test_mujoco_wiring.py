@@ -16,6 +16,7 @@ from service.cli import build_parser
 from service.domain.catalog import DEFAULT_FRICTION, load_default_catalog, parse_entry
 from service.domain.scene import load_scene
 from service.execution.cell import build_scene_cell
+from service.errors import ValidationError
 from service.execution.crosscheck import CrossCheck, Pair
 
 
@@ -114,3 +115,20 @@ def test_the_ray_cast_camera_sees_what_the_rule_based_camera_sees_staged_errors_
     u = np.nonzero(apple)[1].mean()  # image x (right) is the bin's +x: the apple is drawn displaced
     assert u > 80 + 2
     assert mj.capture().hints == rb.capture().hints
+
+
+@pytest.mark.slow
+def test_crosscheck_runs_the_bins_of_the_suite_it_is_given():
+    # one grocery bin of 3 objects and a 1-item order: every attempt is on a fruit or a
+    # vegetable, and each pair names the object, the stiffness and both judges' details
+    from service.execution.crosscheck import crosscheck
+    from service.execution.suites import GROCERY_TYPES
+
+    x = crosscheck([3], suite="groceries", n_objects=3, order_size=1)
+    assert x.pairs
+    for p in x.pairs:
+        assert p.object_id.rsplit("-", 1)[0] in GROCERY_TYPES
+        assert 0.0 <= p.stiffness <= 1.0
+        assert p.sim_detail and p.mujoco_detail
+    with pytest.raises(ValidationError, match="suite"):
+        crosscheck([0], suite="shelf")

@@ -138,7 +138,10 @@ def build_mjcf(
     return f"""<mujoco model="graspstrat-cell">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{_f(params.timestep)}" gravity="0 0 {_f(-params.gravity)}" integrator="implicitfast"
-          cone="elliptic" impratio="10" noslip_iterations="{params.noslip_iterations}"/>
+          cone="elliptic" impratio="10" noslip_iterations="{params.noslip_iterations}"
+          sleep_tolerance="{_f(params.sleep_tolerance)}">
+    <flag sleep="{'enable' if params.sleep else 'disable'}"/>
+  </option>
   <default>
     <geom contype="1" conaffinity="1" friction="{bf} 0.005 0.0001" group="1" solref="{_f(params.contact_timeconst)} 1"/>
   </default>

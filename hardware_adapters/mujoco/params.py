@@ -154,6 +154,15 @@ class PhysicsParams:
             on concrete (0.010-0.015) and on asphalt (0.03), Engineering ToolBox,
             "Rolling friction and rolling resistance". Without it a sphere or a
             lying cylinder or ellipsoid rolls on across the bin after any touch.
+        sleep: MuJoCo's island sleeping (a numerical setting): an object whose
+            velocity stays below ``sleep_tolerance`` for a while is no longer
+            integrated until a contact with an awake body (the hand, or something
+            the hand moves) wakes it. The hand is actuated and never sleeps. It
+            leaves the resting objects of the bin out of most steps: on exp3 bins an
+            attempt costs about half the CPU, with the same outcomes (the README's
+            figures).
+        sleep_tolerance: the velocity below which an object may sleep, m/s (MuJoCo's
+            default).
         settle: time the objects are given to come to rest when the model is built, s.
         lift_min: a grasp counts only when the object rose at least this much with the
             hand, m (the 15 cm lift of the delivery criterion).
@@ -168,6 +177,8 @@ class PhysicsParams:
     contact_timeconst: float = 0.005
     noslip_iterations: int = 3
     rolling_resistance: float = 0.02
+    sleep: bool = True
+    sleep_tolerance: float = 0.001
     settle: float = 0.3
     lift_min: float = 0.15
     damage_window: float = 0.02

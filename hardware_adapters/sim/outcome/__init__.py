@@ -22,7 +22,11 @@ R3  Compliance. A fingertip landing on a neighbour (whose top is above the finge
     lying cylinder; ``R`` its half extent toward the finger) when the overlap is at
     most ``R + finger_width/2 - R sin(theta(s))`` with
     ``theta(s) = slide_angle_low + (slide_angle_high - slide_angle_low) * s``; on a
-    flat-topped box when it is at most ``deflect_gain * (1 - s)`` (its edge).
+    flat-topped box when it is at most ``deflect_gain * (1 - s)`` (its edge). Sliding
+    off takes the finger the overlap away from the neighbour; it comes down there only
+    where that spot has room: no wall past what R2 absorbs, no other body (the grasped
+    one included) overlapping it by more than ``clutter_slack``. Without room the
+    finger is wedged on the neighbour, and R4 decides as for a deeper overlap.
 R4  Piercing. A deeper overlap stops the finger when ``s < pierce_stiffness``
     (-> ``finger_blocked``). At higher stiffness the finger pierces and pushes the
     neighbour out of its way (minimum push vector + ``push_clearance``) when the mass

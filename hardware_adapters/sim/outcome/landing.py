@@ -53,6 +53,19 @@ def fingertip_height(world: SimWorld, T_bin_tcp: np.ndarray, target: str | None,
     return max(z, base + params.support_clearance)
 
 
+def _room_beside(world: SimWorld, tip: np.ndarray, off: str, z: float, stiffness: float, params: OutcomeParams) -> bool:
+    """R3: whether a fingertip disc ``tip`` (polygon, bin frame), slid off the body
+    ``off``, has room to come down there: no wall reached past more than R2 absorbs,
+    and no other body (the grasped one included) whose top is above the fingertip
+    height ``z`` overlaps it by more than ``clutter_slack``."""
+    if _wall_excess(world, tip)[0] > params.wall_deflect_tolerance(stiffness):
+        return False
+    return not any(
+        b.id != off and top_of(b) > z + 1e-6 and penetration(tip, body_footprint(b))[0] > params.clutter_slack
+        for b in world.bodies.values()
+    )
+
+
 def finger_landing(
     world: SimWorld,
     T_bin_tcp: np.ndarray,
@@ -95,7 +108,9 @@ def finger_landing(
                 break
             b, depth, direction = hit
             radius = None if b.shape == "box" else half_extent_along(b, math.atan2(direction[1], direction[0]))
-            if depth <= params.deflect_tolerance(stiffness, radius, geometry.finger_width):
+            if depth <= params.deflect_tolerance(stiffness, radius, geometry.finger_width) and _room_beside(
+                world, tip - direction * depth, b.id, z, stiffness, params
+            ):
                 events.append(FingerEvent(i, b.id, depth, "deflected"))
                 break
             limit = params.pushable_mass(stiffness)

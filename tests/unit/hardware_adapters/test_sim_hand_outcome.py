@@ -222,6 +222,20 @@ def test_small_overlap_is_deflected_by_a_compliant_finger():
     np.testing.assert_array_equal(pos(w, "block"), before)
 
 
+def test_a_compliant_finger_that_slides_off_needs_room_beside_the_neighbour():
+    # the same block, 5 mm inside the fingertip discs, and a wide target whose side lies
+    # 3.8 mm inside where the finger would come down off the block: no room, the
+    # finger stays on the block, and at low stiffness it cannot pierce
+    block = body("block", "book", 0.065 + 0.011 - 0.005 + 0.04, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=1.0)
+    wide = body("apple", "apple", 0.0, 0.0, dimensions=(0.12, 0.12, 0.075))
+    w = make_world(wide, block)
+    before = pos(w, "block")
+    _, _, ex = cell(w)
+    out = ex.execute(top(0.0, 0.0, 0.036, LOW))
+    assert out.reason == "finger_blocked" and "block" in out.detail, out
+    np.testing.assert_array_equal(pos(w, "block"), before)
+
+
 def test_neighbour_pinned_against_a_wall_blocks_the_finger():
     # block against the +y wall; finger 1 lands deep on it and it cannot give way
     block = body("block", "book", 0.03, 0.16, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=0.2)

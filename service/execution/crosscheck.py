@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 from hardware_adapters.sim.world import world_from_dict, world_to_dict
 from service.capability import CapabilityMaps, CapabilityResolver
@@ -36,6 +37,7 @@ class Pair:
     stiffness: float = 0.0
     sim_detail: str = ""
     mujoco_detail: str = ""
+    strip: str = ""
 
 
 @dataclass
@@ -71,14 +73,26 @@ class CrossCheck:
         }
 
 
-def crosscheck(seeds, *, suite: str = "exp3", n_objects: int = 12, order_size: int = 5) -> CrossCheck:
+def crosscheck(
+    seeds, *, suite: str = "exp3", n_objects: int = 12, order_size: int = 5, frames: Path | None = None,
+    max_frames: int = 8,
+) -> CrossCheck:
     """Run the orders of the bins of ``suite`` (:mod:`service.execution.suites`) for
     ``seeds`` in the rule-based cell, replaying each attempt in MuJoCo.
+
+    ``frames``: a folder that receives, for the first ``max_frames`` attempts the two
+    judges disagree on, the MuJoCo cell's strip of the attempt (top and side depth
+    frames after every command: the first is the bin before the attempt, the last
+    after it), named by seed, attempt, object and both verdicts; the pair records the
+    file's name. Recording the strips ray-casts two views per command, so the timings
+    of a run with ``frames`` are not those of the cell.
 
     Raises:
         ValidationError: an unknown suite name.
     """
 
+    if frames is not None:
+        frames.mkdir(parents=True, exist_ok=True)
     catalog = load_default_catalog()
     planner = Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=None)
     result = CrossCheck()
@@ -90,15 +104,23 @@ def crosscheck(seeds, *, suite: str = "exp3", n_objects: int = 12, order_size: i
 
         def execute(entry: dict, stiffness: float, _seed=seed, _scene=scene, _cell=cell, _run=sim_execute):
             t0 = time.perf_counter()
-            twin = build_mujoco_cell(_scene, seed=_seed, world=world_from_dict(world_to_dict(_cell.world)))
+            twin = build_mujoco_cell(_scene, seed=_seed, world=world_from_dict(world_to_dict(_cell.world)),
+                                     strip=frames is not None)
             result.compile_ms.append((time.perf_counter() - t0) * 1e3)
             t0, c0 = time.perf_counter(), time.process_time()
             m = twin.execute(entry, stiffness)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            twin.close()
             s = _run(entry, stiffness)
+            name = ""
+            split = (s.reason == "delivered") != (m.reason == "delivered")
+            if frames is not None and split and sum(1 for p in result.pairs if p.strip) < max_frames:
+                png = twin.hand.last_strip_png()
+                if png is not None:
+                    name = f"seed{_seed}-attempt{len(result.pairs) + 1}-{entry['object_id']}-sim-{s.reason}-mujoco-{m.reason}.png"
+                    (frames / name).write_bytes(png)
+            twin.close()
             result.pairs.append(Pair(_seed, entry["grasp_type"], s.reason, m.reason, wall, cpu,
-                                     entry["object_id"], float(stiffness), s.detail, m.detail))
+                                     entry["object_id"], float(stiffness), s.detail, m.detail, name))
             return s
 
         cell.execute = execute  # type: ignore[method-assign]

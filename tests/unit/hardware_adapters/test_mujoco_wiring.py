@@ -132,3 +132,18 @@ def test_crosscheck_runs_the_bins_of_the_suite_it_is_given():
         assert p.sim_detail and p.mujoco_detail
     with pytest.raises(ValidationError, match="suite"):
         crosscheck([0], suite="shelf")
+
+
+@pytest.mark.slow
+def test_crosscheck_writes_the_strip_of_the_first_disagreements(tmp_path):
+    # exp3 seed 2 holds attempts the two judges disagree on (the crosscheck's own figures)
+    from service.execution.crosscheck import crosscheck
+
+    x = crosscheck([2], frames=tmp_path, max_frames=1)
+    split = [p for p in x.pairs if (p.sim == "delivered") != (p.mujoco == "delivered")]
+    assert split
+    written = sorted(f.name for f in tmp_path.glob("*.png"))
+    assert written == [split[0].strip]
+    assert split[0].object_id in written[0] and f"mujoco-{split[0].mujoco}" in written[0]
+    assert (tmp_path / written[0]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert all(not p.strip for p in x.pairs if p is not split[0])

@@ -287,8 +287,9 @@ def top_grasp_height(o: PlacedObject, config: PlannerConfig, under_tips: float |
     object's centre by ``top_grasp_depth`` of its half height, so that the fingertips
     close under its widest section (closing above it squeezes a round object up and
     out), but at least ``top_grasp_floor_gap`` above its support, ``obstacle_margin``
-    above ``under_tips`` (the highest top of a low neighbour under a fingertip, m: the
-    fingertips stop above it rather than land on it), and never above the centre."""
+    above ``under_tips`` (the highest top of a neighbour under a fingertip, m; the
+    fingertips stop above a low neighbour rather than land on it), and never above the
+    centre."""
     half = 0.5 * o.entry.height
     z = max(o.z - config.top_grasp_depth * half, o.support_height + config.top_grasp_floor_gap)
     if under_tips is not None:
@@ -339,11 +340,8 @@ def top_candidates(
         if p is not None:
             tips.append(p.tips)
         r = 0.5 * hand.finger_width
-        # a neighbour taller than that (the fingertips would land on it at the centre's
-        # height too) is pierced or stops the finger wherever the TCP is: it does not count
         under = obstacles.highest_under([disc(float(x), float(y), r) for t in tips for x, y in t],
-                                        support_height=o.support_height, exclude={o.id},
-                                        at_most=o.z - config.obstacle_margin)
+                                        support_height=o.support_height, exclude={o.id})
         return top_grasp_height(o, config, under)
 
     positions = np.array([[*centres.get(o.id, (o.x, o.y)), height(o)] for o in fits])

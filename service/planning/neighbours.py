@@ -11,8 +11,6 @@ enters the wall, pointing out of the bin.
 
 from __future__ import annotations
 
-import math
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,22 +90,16 @@ class Obstacles:
         return self._mitred[key]
 
     def highest_under(
-        self,
-        regions: list[np.ndarray],
-        *,
-        support_height: float = 0.0,
-        exclude: frozenset[str] | set[str] = frozenset(),
-        at_most: float = math.inf,
+        self, regions: list[np.ndarray], *, support_height: float = 0.0, exclude: frozenset[str] | set[str] = frozenset()
     ) -> float | None:
-        """Highest top (m, bin frame), not above ``at_most``, of the objects that
-        overlap any of ``regions`` (convex polygons (N, 2), bin frame) and stand
-        ``margin`` above ``support_height``; None when no object does."""
+        """Highest top (m, bin frame) of the objects that overlap any of ``regions``
+        (convex polygons (N, 2), bin frame) and stand ``margin`` above
+        ``support_height``; None when no object does."""
         index = {oid: i for i, oid in enumerate(self._ids)}
         tops = [
-            t
+            float(self._tops[index[h.id]])
             for region in regions
             for h in self.hits(region, support_height=support_height, exclude=exclude, walls=False, tables=False)
-            if (t := float(self._tops[index[h.id]])) <= at_most
         ]
         return max(tops) if tops else None
 

@@ -65,12 +65,3 @@ def test_a_planned_top_grasp_goes_low_beside_nothing_and_stays_above_a_book_unde
     e = _top(planner.plan(scene, order=["mango"]), "mango-1")
     assert not [t for t in e["finger_plan"]["fingertips"] if Polygon(book.footprint).intersects(Point(t[0], t[1]).buffer(r))]
     assert e["grasp_pose"]["z"] == pytest.approx(book_top + DEFAULT_CONFIG.obstacle_margin)
-
-
-def test_a_neighbour_taller_than_the_middle_under_a_fingertip_does_not_lift_the_fingertips(planner, catalog):
-    # an apple beside the mango's long side: the fingertip over it lands on it (or pierces
-    # it) at any TCP height below its top, so the others still close low
-    doc = wall_bin_doc("t", [("mango-1", "mango", 0.0, -0.04, 0.0), ("apple-1", "apple", 0.0, 0.041, 0.0)], ["mango"])
-    scene = load_scene(doc, catalog)
-    e = _top(planner.plan(scene, order=["mango"], ranking="paper"), "mango-1")
-    assert e["grasp_pose"]["z"] == pytest.approx(top_grasp_height(scene.object("mango-1"), DEFAULT_CONFIG))

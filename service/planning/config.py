@@ -66,13 +66,6 @@ class PlannerConfig:
             ``finger-aware`` ranking.
         off_centre_margin: a top grasp shifted away from a wall keeps this much (m) of
             the gap between object and fingertip.
-        top_grasp_depth: a top grasp's TCP (the fingertips' plane) lies this share of
-            the object's half height below its centre: fingertips that close under
-            the widest section of a round object cage it, above it they squeeze it
-            up out of the hand (seen in the physics cell: a mango pinched 1 cm above
-            its middle slid out during the transfer).
-        top_grasp_floor_gap: the TCP stays at least this far above the object's
-            support (m): a fingertip's radius (11 mm) and 5 mm.
         palm_clearance: the rigid palm (:func:`service.planning.poses.palm_corners`)
             keeps this far (m) from every bin wall at the grasp and pregrasp poses,
             on the descent between them and along a wall or edge grasp's slide
@@ -92,8 +85,6 @@ class PlannerConfig:
     collision_tolerance: float = 0.001
     off_centre_margin: float = 0.005
     palm_clearance: float = 0.01
-    top_grasp_depth: float = 0.5
-    top_grasp_floor_gap: float = 0.016
     stiffness: StiffnessThresholds = field(default_factory=StiffnessThresholds)
     finger_fill_threshold: float = 0.8
     finger_mpv_fraction: float = 0.9

@@ -6,8 +6,7 @@ All geometry is in the bin frame (m, rad); capability-map queries are made in th
 robot frame through ``T_robot_bin``.
 
 Grasps:
-- top: TCP above the object's centre (at :func:`top_grasp_height`: under its widest
-  section, clear of its support), thumb-to-fingers axis across the minor axis, the
+- top: TCP at the object's centre, thumb-to-fingers axis across the minor axis, the
   approach within ``top_max_tilt`` of straight down (the most vertical reachable
   direction whose rigid palm keeps ``palm_clearance`` from every bin wall at the
   grasp, the pregrasp and the descent between them, at the yaw the finger placement
@@ -54,7 +53,7 @@ from typing import Callable
 import numpy as np
 
 from spatial.edge_pinch import EDGE_PINCH, box_clearance
-from spatial.footprint import disc, extent_in_band, rectangle, swept_hull
+from spatial.footprint import extent_in_band, rectangle, swept_hull
 from spatial.transforms import Pose6D
 from service.domain.hand import HandModel
 from service.domain.scene import PlacedObject, Table, Wall
@@ -282,21 +281,6 @@ class PalmCheck:
         return ok
 
 
-def top_grasp_height(o: PlacedObject, config: PlannerConfig, under_tips: float | None = None) -> float:
-    """Height (m, bin frame) of a top grasp's TCP, the fingertips' plane: below the
-    object's centre by ``top_grasp_depth`` of its half height, so that the fingertips
-    close under its widest section (closing above it squeezes a round object up and
-    out), but at least ``top_grasp_floor_gap`` above its support, ``obstacle_margin``
-    above ``under_tips`` (the highest top of a neighbour under a fingertip, m; the
-    fingertips stop above a low neighbour rather than land on it), and never above the
-    centre."""
-    half = 0.5 * o.entry.height
-    z = max(o.z - config.top_grasp_depth * half, o.support_height + config.top_grasp_floor_gap)
-    if under_tips is not None:
-        z = max(z, under_tips + config.obstacle_margin)
-    return min(o.z, z)
-
-
 def top_candidates(
     objects: list[PlacedObject],
     neighbourhoods: dict[str, tuple[Hit, ...]],
@@ -327,24 +311,7 @@ def top_candidates(
             )
     if not fits:
         return out
-    def height(o: PlacedObject) -> float:
-        """The TCP height of ``o``'s top grasp node, which serves both the hand at the
-        default axis (Algorithm 1 as the paper has it) and at the fingertip placement's
-        yaw: the fingertips of neither may come down on a low neighbour."""
-        if obstacles is None:
-            return top_grasp_height(o, config)
-        yaw = axes.get(o.id, o.yaw + 0.5 * math.pi)
-        c, s = math.cos(yaw), math.sin(yaw)
-        tips = [hand.fingertips() @ np.array([[c, s], [-s, c]]) + np.array(centres.get(o.id, (o.x, o.y)))]
-        p = placements.get(o.id)
-        if p is not None:
-            tips.append(p.tips)
-        r = 0.5 * hand.finger_width
-        under = obstacles.highest_under([disc(float(x), float(y), r) for t in tips for x, y in t],
-                                        support_height=o.support_height, exclude={o.id})
-        return top_grasp_height(o, config, under)
-
-    positions = np.array([[*centres.get(o.id, (o.x, o.y)), height(o)] for o in fits])
+    positions = np.array([[*centres.get(o.id, (o.x, o.y)), o.z] for o in fits])
     refine = None
     if obstacles is not None:
         palm = PalmCheck.of(obstacles, hand, config)

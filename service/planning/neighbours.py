@@ -89,20 +89,6 @@ class Obstacles:
             self._mitred[key] = mitred_box(self._polys[i], r, self._normals[i])
         return self._mitred[key]
 
-    def highest_under(
-        self, regions: list[np.ndarray], *, support_height: float = 0.0, exclude: frozenset[str] | set[str] = frozenset()
-    ) -> float | None:
-        """Highest top (m, bin frame) of the objects that overlap any of ``regions``
-        (convex polygons (N, 2), bin frame) and stand ``margin`` above
-        ``support_height``; None when no object does."""
-        index = {oid: i for i, oid in enumerate(self._ids)}
-        tops = [
-            float(self._tops[index[h.id]])
-            for region in regions
-            for h in self.hits(region, support_height=support_height, exclude=exclude, walls=False, tables=False)
-        ]
-        return max(tops) if tops else None
-
     def hits(
         self,
         region: np.ndarray,

@@ -28,9 +28,15 @@ R3  Compliance. A fingertip landing on a neighbour (whose top is above the finge
     one included) overlapping it by more than ``clutter_slack``. Without room the
     finger is wedged on the neighbour, and R4 decides as for a deeper overlap.
 R4  Piercing. A deeper overlap stops the finger when ``s < pierce_stiffness``
-    (-> ``finger_blocked``). At higher stiffness the finger pierces and pushes the
-    neighbour out of its way (minimum push vector + ``push_clearance``) when the mass
-    moved, the neighbour plus whatever it shoves in turn, is at most
+    (-> ``finger_blocked``). A finger coming straight down shoves a neighbour sideways
+    only where it meets a slope steeper than the floor friction's angle (a round
+    neighbour: the finger centre at least ``R sin(atan floor_friction)`` off its axis;
+    a box: the finger centre beyond its edge, on its side); nearer the crown, or
+    centred over a box's flat top, it presses the neighbour down and stops on it at
+    any stiffness (-> ``finger_blocked``). Otherwise, at higher stiffness the finger
+    pierces and pushes the neighbour out of its way (minimum push vector +
+    ``push_clearance``) when the mass moved, the neighbour plus whatever it shoves in
+    turn, is at most
     ``m_push(s) = push_mass_base + push_mass_gain * (s - pierce_stiffness) / (1 - pierce_stiffness)``;
     heavier, or pinned against a wall or table, it stops the finger. Pushed bodies
     move in the world and stay moved, whatever the grasp's outcome.

@@ -53,6 +53,22 @@ def fingertip_height(world: SimWorld, T_bin_tcp: np.ndarray, target: str | None,
     return max(z, base + params.support_clearance)
 
 
+def _shoves_aside(depth: float, radius: float | None, finger_width: float, params: OutcomeParams) -> bool:
+    """R4: whether a finger coming straight down with ``depth`` m of overlap on a
+    neighbour meets it where pressing on it shoves it sideways over the floor.
+
+    A round neighbour (``radius`` its half extent toward the finger) is met at the
+    slope whose sine is the finger centre's offset from the neighbour's axis over the
+    radius (R3's measure); the press moves it when the slope's tangent exceeds the
+    floor friction. A box is shoved only by a finger whose centre comes down beyond
+    its edge (on its side); a finger centred over its flat top presses it down."""
+    r = 0.5 * finger_width
+    if radius is None:
+        return depth < r
+    offset = radius + r - depth
+    return offset >= radius * math.sin(math.atan(params.floor_friction))
+
+
 def _room_beside(world: SimWorld, tip: np.ndarray, off: str, z: float, stiffness: float, params: OutcomeParams) -> bool:
     """R3: whether a fingertip disc ``tip`` (polygon, bin frame), slid off the body
     ``off``, has room to come down there: no wall reached past more than R2 absorbs,
@@ -118,6 +134,10 @@ def finger_landing(
                 events.append(FingerEvent(i, b.id, depth, "blocked"))
                 return DescentResult(True, tuple(events), tuple(moved), z, top_of(b),
                                      f"finger {i} stopped on {b.id} (stiffness {stiffness:.2f} too low to pierce)")
+            if not _shoves_aside(depth, radius, geometry.finger_width, params):
+                events.append(FingerEvent(i, b.id, depth, "blocked"))
+                return DescentResult(True, tuple(events), tuple(moved), z, top_of(b),
+                                     f"finger {i} came down on top of {b.id}: pressing down, it cannot shove it aside")
             push = push_body(world, b.id, direction * (depth + params.push_clearance), mass_limit=limit, params=params)
             moved.extend(m for m in push.moved if m not in moved)
             if push.blocked_by is not None:

@@ -172,8 +172,10 @@ def test_docs_name_every_parameter_and_rule():
 
 
 def heavy_neighbour_world() -> SimWorld:
-    # finger 1 of a yaw-0 hand at (0,0) sits at (0.065, -0.03); the block's near face is at x = 0.05
-    block = body("block", "book", 0.09, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=1.5)
+    # finger 1 of a yaw-0 hand at (0,0) sits at (0.065, -0.03); the block's near face is at
+    # x = 0.066, 1 cm inside the fingertip disc (radius 11 mm) and just beyond its centre:
+    # the finger comes down on the block's side, so a stiff enough finger shoves it
+    block = body("block", "book", 0.106, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=1.5)
     return make_world(body("apple", "apple", 0.0, 0.0, max_force=30.0), block)
 
 
@@ -196,8 +198,33 @@ def test_finger_on_heavy_neighbour_pushes_it_aside_at_high_stiffness():
     assert out.success and out.reason == "delivered" and out.body_id == "apple"
     assert out.moved == ("block",)
     after = pos(w, "block")
-    assert after[0] - before[0] > 0.02  # pushed out of the finger's way, along +x
+    assert after[0] - before[0] > 0.01  # pushed out of the finger's way (1 cm overlap), along +x
     assert [b.id for b in w.delivered] == ["apple"]
+
+
+def test_a_finger_centred_over_a_neighbour_presses_it_down_and_cannot_shove_it_at_any_stiffness():
+    # the block's near face 1.5 cm inside finger 1's centre: the finger comes down on its
+    # flat top; pressing down does not slide a box sideways over the floor
+    block = body("block", "book", 0.09, -0.03, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=0.2)
+    w = make_world(body("apple", "apple", 0.0, 0.0, max_force=30.0), block)
+    before = pos(w, "block")
+    _, _, ex = cell(w)
+    out = ex.execute(top(0.0, 0.0, 0.036, HIGH))
+    assert out.reason == "finger_blocked" and "on top of block" in out.detail, out
+    np.testing.assert_array_equal(pos(w, "block"), before)
+    # a round neighbour is shoved when the finger meets its flank steeper than the floor
+    # friction's angle (atan 0.5, 26.6 deg: the finger centre at least 0.45 R off its axis),
+    # and pressed down when met nearer its crown
+    def shove(offset):
+        # a second apple beside the grasped one, its axis ``offset`` m beyond finger 1
+        w2 = make_world(body("apple", "apple", 0.0, 0.0, max_force=30.0), body("nb", "apple", 0.065 + offset, -0.03))
+        _, _, ex2 = cell(w2)
+        return ex2.execute(top(0.0, 0.0, 0.036, HIGH))
+
+    R = TYPES["apple"][1][0] / 2
+    steep, flat = shove(0.6 * R), shove(0.3 * R)
+    assert steep.success and "nb" in steep.moved, steep
+    assert flat.reason == "finger_blocked" and "on top of nb" in flat.detail, flat
 
 
 def test_push_needs_enough_stiffness_for_the_mass():
@@ -245,10 +272,12 @@ def test_neighbour_pinned_against_a_wall_blocks_the_finger():
     out = ex.execute(top(0.0, 0.05, 0.036, HIGH, yaw=-math.pi / 2))  # fingers toward +y, at y = 0.115
     assert out.reason == "finger_blocked" and "wall+y" in out.detail
     np.testing.assert_array_equal(pos(w, "block"), before)
+    # a narrower block 1 cm inside the thumb's disc (its centre just beyond the block's
+    # side), 2.4 cm from the wall: the thumb shoves it there
     free = make_world(body("apple", "apple", 0.0, 0.05, max_force=30.0),
-                      body("block", "book", 0.03, 0.14, dimensions=(0.08, 0.08, 0.07), z=0.035, mass=0.2))
+                      body("block", "book", 0.03, 0.146, dimensions=(0.08, 0.06, 0.07), z=0.035, mass=0.2))
     _, _, ex2 = cell(free)
-    out2 = ex2.execute(top(0.0, 0.05, 0.036, HIGH, yaw=-math.pi / 2))  # 2 cm of room: pushed there
+    out2 = ex2.execute(top(0.0, 0.05, 0.036, HIGH, yaw=-math.pi / 2))
     assert out2.success and out2.moved == ("block",)
 
 

@@ -150,7 +150,9 @@ class Planner:
             order=tuple(wm.order),
             ranking=ranking,
             ranked=tuple(entries),
-            rejected=tuple(rejection_record(r) for r in wm.rejected),
+            rejected=tuple(rejection_record(r) for r in wm.rejected) + tuple(
+                walled_record(g, self.hand) for g in grasps
+                if ranking in FINGER_AWARE_RANKINGS and on_a_wall(g, self.hand)),
             bin_fill=None if depth is None else round(float(depth.bin_fill), 4),
             timing_ms={k: round(v, 3) for k, v in timing.items()},
         )
@@ -162,7 +164,9 @@ class Planner:
         """Ranked plan entries of the grasp records read back from the store;
         ``position_sigma`` maps object ids to perception's position sigma (m); a grasp
         that one of ``actions`` (:class:`~service.domain.world.PreGraspAction`) enables
-        carries it as ``pregrasp_action``."""
+        carries it as ``pregrasp_action``. The finger-aware rankings leave out the top
+        grasps whose every fingertip placement puts a fingertip's centre over a wall
+        (:func:`on_a_wall`)."""
         sigmas = position_sigma or {}
         by_id = {g.id: g for g in grasps}
         actions = {a.id: a for a in actions}
@@ -170,6 +174,8 @@ class Planner:
         placed = ranking in FINGER_AWARE_RANKINGS
         for r in rank_grasps(grasps, ranking, epsilon=self.config.mpv_epsilon, finger_width=self.hand.finger_width):
             g = by_id[r.grasp_id]
+            if placed and on_a_wall(g, self.hand):
+                continue  # kept in the world model, where a push off the wall is planned for it
             s = decide_stiffness(
                 g.vision_score, g.fragility, g.clutter_mpv, self.hand, self.config.stiffness, pinned=g.pinned,
                 position_sigma=sigmas.get(g.object_id),
@@ -247,6 +253,15 @@ class Planner:
         return out
 
 
+def on_a_wall(g: GraspRecord, hand: HandModel) -> bool:
+    """Whether a top grasp's best fingertip placement puts a fingertip's centre over a
+    bin wall or a table (``finger_clearance`` below minus a finger radius): the finger
+    lands on its top, where no stiffness pierces and a compliant finger cannot slide
+    down the inner face (it does only when it clips the rim by less than its radius)."""
+    return (g.grasp_type == "top" and g.finger_feasible is False and not g.requires_action
+            and g.finger_clearance < -0.5 * hand.finger_width)
+
+
 def with_pregrasp_actions(scene: ResolvedScene, wm: WorldModel, capability, hand: HandModel, config: PlannerConfig,
                           order: Sequence[str]) -> WorldModel:
     """``wm`` with its pre-grasp actions (:mod:`service.planning.pregrasp`: relocations
@@ -305,6 +320,14 @@ def _hand_x_yaw(pose: Pose6D) -> float:
     """Yaw (rad, bin frame) of the hand's thumb-to-fingers axis projected on the floor."""
     R = pose.matrix()[:3, :3]
     return math.atan2(R[1, 0], R[0, 0])
+
+
+def walled_record(g: GraspRecord, hand: HandModel) -> dict:
+    """The rejection record of a top grasp left out of a finger-aware ranking because
+    a fingertip's centre lands over a wall (:func:`on_a_wall`)."""
+    return {"object_id": g.object_id, "grasp_type": "top", "reason": "fingertip_on_wall", "blocking": [],
+            "detail": f"every fingertip placement reaches {-g.finger_clearance * 1000:.0f} mm into a wall or a table"
+                      f" (more than a finger radius, {500 * hand.finger_width:.0f} mm)"}
 
 
 def rejection_record(r: RejectedCandidate) -> dict:

@@ -78,6 +78,9 @@ class Placement:
         feasible: no fingertip in a wall or a table, and no fingertip's centre over a
             flat-topped neighbour that a wall holds.
         cost: the search's cost (m of weighted overlap plus missing wall margin).
+        centre: the hand's centre on the floor plane (x, y), m: the ``centre`` searched
+            about, or the object's centre shifted along the hand's x axis
+            (:func:`search_placement`, ``shifts``).
     """
 
     yaw: float
@@ -90,6 +93,7 @@ class Placement:
     wall_bound: tuple[str, ...]
     feasible: bool
     cost: float
+    centre: tuple[float, float] = (0.0, 0.0)
 
     def to_dict(self) -> dict:
         return {
@@ -128,8 +132,25 @@ def search_placement(
     limit_deg: int | None | str = "auto",
     wall_margin: float = 0.005,
     bound_weight: float = 4.0,
+    shift: bool = True,
+    off_centre_margin: float = 0.005,
+    shift_weight: float = 0.5,
+    max_shifted: int = 96,
+    fallbacks: int = 8,
 ) -> Placement:
     """The best fingertip placement of a top grasp of ``obj`` (module docstring).
+
+    When no candidate about ``centre`` is feasible (and ``shift``), each candidate is
+    tried again with the hand's centre moved off the object's centre along its own
+    x axis (thumb toward the fingers) by :func:`wall_shifts`: the least shift that
+    keeps every fingertip ``wall_margin`` off the walls, within the gap between the
+    object and the fingertip the shift moves toward (less ``off_centre_margin``), so
+    the fingers still descend beside the object and the compliant close centres it.
+    Only the shifted candidates whose fingertips then clear the walls are scored in
+    full, the ``max_shifted`` least shifted of them (or, when none clears, the
+    ``fallbacks`` that reach least into a wall); a shift costs ``shift_weight`` m per m. The feasible candidate of least cost of that pass
+    is returned; without one, the candidate of either pass that reaches least into
+    a wall (or past a wall-held box's edge).
 
     Args:
         obj: the perceived object (bin frame).
@@ -146,88 +167,188 @@ def search_placement(
     rot = np.radians(base_deg + dev_deg)  # (K,)
     opens = np.asarray(openings_deg, dtype=np.float64)
     local = np.stack([hand.fingertips(0.0, float(o)) for o in opens])  # (L, 3, 2)
-    ang = base_yaw + rot
-    ca, sa = np.cos(ang), np.sin(ang)
+    L, K = len(opens), len(rot)
+    # candidates flattened opening-major (index l * K + k): earlier ones win ties
+    lvl, cand = np.repeat(np.arange(L), K), np.tile(np.arange(K), L)
+    ca, sa = np.cos(base_yaw + rot), np.sin(base_yaw + rot)
     lx, ly = local[:, None, :, 0], local[:, None, :, 1]
-    tx = ca[None, :, None] * lx - sa[None, :, None] * ly + centre[0]  # (L, K, 3)
-    ty = sa[None, :, None] * lx + ca[None, :, None] * ly + centre[1]
-    r = 0.5 * hand.finger_width
-    scene = obstacles.scene
-
-    wp, wi = obstacles.wall_points, obstacles.wall_inward  # (W, 2) each
-    if len(wp):  # each tip's clearance to the nearest wall face
-        clearance = ((tx[..., None] - wp[:, 0]) * wi[:, 0] + (ty[..., None] - wp[:, 1]) * wi[:, 1] - r).min(axis=-1)
-    else:
-        clearance = np.full(tx.shape, np.inf)
-    for t in scene.tables:
-        if t.height <= obj.support_height + obstacles.margin:
-            continue
-        clearance = np.minimum(clearance, _signed_distance(tx, ty, t.polygon) - r)
-
-    reach = float(np.hypot(local[..., 0], local[..., 1]).max()) + r
-    near = np.nonzero(
-        (np.linalg.norm(obstacles.centres - np.asarray(centre), axis=1) < reach + obstacles.radii)
-        & (obstacles.tops > obj.support_height + obstacles.margin)
-    )[0]
-    ids: list[str] = []
-    depths: list[np.ndarray] = []
-    bound: list[bool] = []
-    flat: list[bool] = []
-    for i in near:
-        body = scene.objects[int(i)]
-        if body.id == obj.id:
-            continue
-        ids.append(body.id)
-        depths.append(_depth_in_box(tx, ty, body.footprint, r, obstacles.normals[int(i)], obstacles.mitred_box(int(i), r)))
-        bound.append(bool(obstacles.wall_gaps[int(i)] < hand.finger_width + CONTACT_TOLERANCE))
-        flat.append(body.entry.shape == "box")
-    if depths:
-        d = np.stack(depths)  # (N, L, K, 3)
-        weights = np.where(np.array(bound), bound_weight, 1.0)[:, None, None, None]
-        tip_cost = (d * weights).max(axis=0)  # (L, K, 3)
-        tip_overlap = d.max(axis=0)
-        held = np.array(bound) & np.array(flat)
-        # how far short (m) of a wall-held box each candidate's deepest fingertip centre stays
-        held_clear = r - d[held].max(axis=(0, 3)) if held.any() else np.full(tx.shape[:2], np.inf)
-    else:
-        d = None
-        tip_cost = np.zeros(tx.shape)
-        tip_overlap = np.zeros(tx.shape)
-        held_clear = np.full(tx.shape[:2], np.inf)
-    min_clear = np.minimum(np.minimum(clearance[..., 0], clearance[..., 1]), clearance[..., 2])  # (L, K): of the 3 tips
+    tx = (ca[None, :, None] * lx - sa[None, :, None] * ly + centre[0]).reshape(L * K, 3)
+    ty = (sa[None, :, None] * lx + ca[None, :, None] * ly + centre[1]).reshape(L * K, 3)
+    radius = float(np.hypot(local[..., 0], local[..., 1]).max()) + 0.5 * hand.finger_width
     # a turn of an elongated ellipsoid beyond its shape's own limit (held by its rounded
     # ends) is a candidate only with every fingertip a finger width off the walls and tables
     shape_limit = rotation_limit_deg(obj.entry.shape, obj.entry.dimensions) if obj.entry.shape == "ellipsoid" else None
-    beyond = np.abs(dev_deg) > (np.inf if shape_limit is None else shape_limit)  # (K,)
-    allowed = ~beyond[None, :] | (min_clear >= hand.finger_width)  # (L, K)
-    feasible = allowed & (min_clear >= 0.0) & (held_clear >= 0.0)
-    cost = (tip_cost[..., 0] + tip_cost[..., 1] + tip_cost[..., 2]) + np.maximum(0.0, wall_margin - min_clear)
-    flat_cost = np.where(feasible, cost, np.inf).ravel()
-    if np.isfinite(flat_cost).any():
-        k = int(np.argmin(flat_cost))
-    else:
-        k = int(np.argmax(np.where(allowed, np.minimum(min_clear, held_clear), -np.inf).ravel()))
-    lvl, cand = divmod(k, len(rot))
-    contacts: list[str] = []
-    walled: list[str] = []
-    if d is not None:
-        hit = d[:, lvl, cand, :].max(axis=1) > CONTACT_TOLERANCE
-        contacts = [ids[j] for j in np.nonzero(hit)[0]]
-        walled = [ids[j] for j in np.nonzero(hit)[0] if bound[j]]
-    rotation = float(rot[cand])
-    rotation = math.atan2(math.sin(rotation), math.cos(rotation))
-    return Placement(
-        yaw=math.atan2(math.sin(base_yaw + rotation), math.cos(base_yaw + rotation)),
-        rotation=0.0 if abs(rotation) < 1e-12 else rotation,
-        opening_deg=float(opens[lvl]),
-        tips=np.stack([tx[lvl, cand], ty[lvl, cand]], axis=1),
-        wall_clearance=float(min_clear[lvl, cand]),
-        overlap=float(tip_overlap[lvl, cand].sum()),
-        contacts=tuple(contacts),
-        wall_bound=tuple(walled),
-        feasible=bool(feasible[lvl, cand]),
-        cost=float(cost[lvl, cand]),
-    )
+    beyond = np.abs(dev_deg[cand]) > (np.inf if shape_limit is None else shape_limit)  # (L * K,)
+    first = _Pass(obj, obstacles, hand, (tx, ty), beyond, wall_margin, bound_weight, around=centre, radius=radius)
+    if first.found() or not shift or first.wall_c is None:
+        return first.placement(rot[cand], opens[lvl], base_yaw, first.best(), centre)
+    # the shifts, about the object's centre: each tip-wall clearance moves with the centre
+    wi = obstacles.wall_inward  # (W, 2)
+    c = first.wall_c + ((np.array([obj.x, obj.y]) - np.asarray(centre)) @ wi.T)  # (L * K, 3, W)
+    u = np.stack([ca, sa], axis=1)  # (K, 2): each rotation's x axis
+    along = u @ (obj.footprint - np.array([obj.x, obj.y])).T  # (K, V): the object's extent along it
+    reach_x = np.abs(local[:, 0, 0])[lvl] - 0.5 * hand.finger_width - off_centre_margin  # (L * K,)
+    room_pos = reach_x - along.max(axis=1)[cand]  # toward the fingers: the thumb nears the object
+    room_neg = reach_x + along.min(axis=1)[cand]
+    # the clearance each candidate must keep: a finger width for a turn beyond the shape's limit
+    need = np.where(beyond, hand.finger_width, 0.0)
+    off, clear = wall_shifts(c, (u @ wi.T)[cand], np.maximum(need, wall_margin), room_pos, room_neg)
+    pick = np.nonzero((off != 0.0) & (clear >= need))[0]
+    if len(pick) > max_shifted:  # the least shifted ones, in the search's order
+        pick = np.sort(pick[np.argsort(np.abs(off[pick]), kind="stable")[:max_shifted]])
+    if not len(pick):  # none clears: the shifted ones that reach least into a wall
+        worth = np.where((off != 0.0) & ~beyond, clear, -np.inf)
+        pick = np.argsort(-worth, kind="stable")[:fallbacks]
+        pick = np.sort(pick[np.isfinite(worth[pick])])
+    if not len(pick):
+        return first.placement(rot[cand], opens[lvl], base_yaw, first.best(), centre)
+    k = cand[pick]
+    sx, sy = off[pick] * ca[k], off[pick] * sa[k]  # (P,) the shifts from the object's centre
+    dx, dy = obj.x - centre[0] + sx, obj.y - centre[1] + sy
+    second = _Pass(obj, obstacles, hand, (tx[pick] + dx[:, None], ty[pick] + dy[:, None]), beyond[pick], wall_margin,
+                   bound_weight, around=(obj.x, obj.y), radius=radius + float(np.abs(off[pick]).max()),
+                   extra_cost=shift_weight * np.abs(off[pick]))
+    if second.found() or second.worst() > first.worst():
+        i = second.best()
+        return second.placement(rot[k], opens[lvl[pick]], base_yaw, i, (obj.x + float(sx[i]), obj.y + float(sy[i])))
+    return first.placement(rot[cand], opens[lvl], base_yaw, first.best(), centre)
+
+
+def wall_shifts(c: np.ndarray, gain: np.ndarray, margin: np.ndarray | float, room_pos: np.ndarray,
+                room_neg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shifts of the hand's centre along its x axis that take M candidates' fingertips
+    out of the walls: (M,) shifts (m, positive toward the fingers) and (M,) the
+    fingertips' least wall clearance (m) after them.
+
+    ``c`` (M, 3, W): each fingertip disc's clearance to each wall with the hand at the
+    object's centre (m); ``gain`` (M, W): the clearance each wall gains per m of shift
+    (the x axis dotted with the wall's inward normal). A shift is the least that keeps
+    every clearance at least ``margin`` (m, (M,) or one for all), clamped to
+    ``room_pos`` / ``room_neg`` (M,) m, the gaps between the object and the fingertip
+    the shift moves toward; 0 where walls on both sides ask for opposite shifts."""
+    a = gain[:, None, :]  # (M, 1, W)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound_s = (np.reshape(margin, (-1, 1, 1)) - c) / a
+    lo = np.where(a > 1e-9, bound_s, -np.inf).max(axis=(1, 2))  # (M,): s >= lo
+    hi = np.where(a < -1e-9, bound_s, np.inf).min(axis=(1, 2))  # s <= hi
+    s = np.where(lo > 0.0, lo, np.where(hi < 0.0, hi, 0.0))
+    s = np.where(lo > hi, 0.0, s)
+    s = np.clip(s, -np.maximum(room_neg, 0.0), np.maximum(room_pos, 0.0))
+    return s, (c + s[:, None, None] * a).min(axis=(1, 2))
+
+
+class _Pass:
+    """M top-grasp candidates, their fingertips ``tips`` ((M, 3) x and (M, 3) y, m,
+    bin frame) scored against the perceived scene: the hard limits and the cost of
+    the module docstring. ``beyond`` (M,): the candidates turned beyond their shape's
+    own limit, which must keep every fingertip a finger width off the walls; every fingertip lies within ``radius`` (m) of ``around`` (x, y);
+    ``extra_cost`` (M,) m is added to each candidate's cost."""
+
+    def __init__(self, obj: PlacedObject, obstacles: Obstacles, hand: HandModel, tips: tuple[np.ndarray, np.ndarray],
+                 beyond: np.ndarray, wall_margin: float, bound_weight: float, *, around: tuple[float, float],
+                 radius: float, extra_cost: np.ndarray | None = None) -> None:
+        tx, ty = tips
+        r = 0.5 * hand.finger_width
+        scene = obstacles.scene
+
+        wp, wi = obstacles.wall_points, obstacles.wall_inward  # (W, 2) each
+        self.wall_c: np.ndarray | None = None  # (M, 3, W): each tip's clearance to each wall face
+        if len(wp):
+            self.wall_c = (tx[..., None] - wp[:, 0]) * wi[:, 0] + (ty[..., None] - wp[:, 1]) * wi[:, 1] - r
+            clearance = self.wall_c.min(axis=-1)
+        else:
+            clearance = np.full(tx.shape, np.inf)
+        for t in scene.tables:
+            if t.height <= obj.support_height + obstacles.margin:
+                continue
+            clearance = np.minimum(clearance, _signed_distance(tx, ty, t.polygon) - r)
+
+        near = np.nonzero(
+            (np.linalg.norm(obstacles.centres - np.asarray(around), axis=1) < radius + obstacles.radii)
+            & (obstacles.tops > obj.support_height + obstacles.margin)
+        )[0]
+        ids: list[str] = []
+        depths: list[np.ndarray] = []
+        gaps: list[float] = []
+        flat: list[bool] = []
+        for i in near:
+            body = scene.objects[int(i)]
+            if body.id == obj.id:
+                continue
+            ids.append(body.id)
+            depths.append(_depth_in_box(tx, ty, body.footprint, r, obstacles.normals[int(i)], obstacles.mitred_box(int(i), r)))
+            gaps.append(float(obstacles.wall_gaps[int(i)]))
+            flat.append(body.entry.shape == "box")
+        if depths:
+            d = np.stack(depths)  # (N, M, 3)
+            # a neighbour is held by a wall where it has less room to the wall than a
+            # finger width, or than the fingertip would have to push it aside
+            room = np.array(gaps)[:, None, None]
+            bound_tip = room < np.maximum(hand.finger_width, d) + CONTACT_TOLERANCE
+            tip_cost = np.where(bound_tip, bound_weight * d, d).max(axis=0)  # (M, 3)
+            tip_overlap = d.max(axis=0)
+            held = bound_tip & np.array(flat)[:, None, None]
+            # how far short (m) of a wall-held box each candidate's deepest fingertip centre stays
+            held_clear = r - np.where(held, d, 0.0).max(axis=(0, 2)) if held.any() else np.full(len(tx), np.inf)
+            bound = bound_tip.any(axis=2)  # (N, M)
+        else:
+            d = bound = None
+            tip_cost = np.zeros(tx.shape)
+            tip_overlap = np.zeros(tx.shape)
+            held_clear = np.full(len(tx), np.inf)
+        min_clear = clearance.min(axis=1)  # (M,): of the 3 tips
+        ok = ~beyond | (min_clear >= hand.finger_width)
+        cost = tip_cost.sum(axis=1) + np.maximum(0.0, wall_margin - min_clear)
+        if extra_cost is not None:
+            cost = cost + extra_cost
+        self.cost = cost
+        self.feasible = ok & (min_clear >= 0.0) & (held_clear >= 0.0)
+        self.depth_ok = np.where(ok, np.minimum(min_clear, held_clear), -np.inf)  # (M,): larger is better
+        self.tx, self.ty = tx, ty
+        self.d, self.ids, self.bound = d, ids, bound
+        self.tip_overlap, self.min_clear = tip_overlap, min_clear
+
+    def found(self) -> bool:
+        """Whether some candidate is feasible."""
+        return bool(self.feasible.any())
+
+    def worst(self) -> float:
+        """How far (m) the candidate that reaches least into a wall (or past a wall-held
+        box's edge) stays clear of it (negative: inside); -inf without a candidate."""
+        return float(self.depth_ok.max()) if self.depth_ok.size else -math.inf
+
+    def best(self) -> int:
+        """The chosen candidate: the feasible one of least cost, earlier ones winning
+        ties; without one, the one that reaches least into a wall."""
+        flat_cost = np.where(self.feasible, self.cost, np.inf)
+        return int(np.argmin(flat_cost)) if np.isfinite(flat_cost).any() else int(np.argmax(self.depth_ok))
+
+    def placement(self, rot: np.ndarray, opens: np.ndarray, base_yaw: float, i: int,
+                  centre: tuple[float, float]) -> Placement:
+        """Candidate ``i`` as a :class:`Placement` (``rot`` (M,) the candidates' turns,
+        rad; ``opens`` (M,) their openings, deg; ``centre`` its hand's centre, m)."""
+        contacts: list[str] = []
+        walled: list[str] = []
+        if self.d is not None:
+            hit = self.d[:, i, :].max(axis=1) > CONTACT_TOLERANCE
+            contacts = [self.ids[j] for j in np.nonzero(hit)[0]]
+            walled = [self.ids[j] for j in np.nonzero(hit)[0] if self.bound[j, i]]
+        rotation = float(rot[i])
+        rotation = math.atan2(math.sin(rotation), math.cos(rotation))
+        tips = np.stack([self.tx[i], self.ty[i]], axis=1)
+        return Placement(
+            yaw=math.atan2(math.sin(base_yaw + rotation), math.cos(base_yaw + rotation)),
+            rotation=0.0 if abs(rotation) < 1e-12 else rotation,
+            opening_deg=float(opens[i]),
+            tips=tips,
+            wall_clearance=float(self.min_clear[i]),
+            overlap=float(self.tip_overlap[i].sum()),
+            contacts=tuple(contacts),
+            wall_bound=tuple(walled),
+            feasible=bool(self.feasible[i]),
+            cost=float(self.cost[i]),
+            centre=(float(centre[0]), float(centre[1])),
+        )
 
 
 def _fingertip_depth(

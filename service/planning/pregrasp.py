@@ -568,7 +568,7 @@ def push_off_wall(
         if not fresh:
             continue
         top = o.z + 0.5 * o.entry.height - limits.press_depth
-        start = dataclasses.replace(g.grasp_pose, z=top)
+        start = dataclasses.replace(g.grasp_pose, x=o.x, y=o.y, z=top)  # on the object's centre (the grasp may be shifted)
         end = dataclasses.replace(start, x=start.x + float(delta[0]), y=start.y + float(delta[1]))
         grasp = dataclasses.replace(fresh[0], id=fresh[0].id + "@push")
         enabled_id = enables or grasp.id

@@ -123,7 +123,9 @@ def build_world_model(
                 o, obstacles, hand, base_yaw=axis, centre=centre,
                 openings_deg=openings_for(o, hand, config.fingers.openings_deg, hand.min_opening_deg),
                 limit_deg=limit_for(config.fingers, o.entry.shape, o.entry.dimensions, hand.max_aperture),
+                off_centre_margin=config.off_centre_margin,
             )
+            centre = placements[o.id].centre  # a placement may shift the hand off the object's centre
         if centre != (o.x, o.y):
             centres[o.id] = centre
         hoods[o.id] = hits

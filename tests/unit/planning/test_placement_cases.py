@@ -58,9 +58,9 @@ def test_an_object_lower_than_the_margin_under_a_fingertip_is_no_contact(catalog
 
 def test_a_fingertip_in_a_wall_whatever_the_turn_is_infeasible_and_the_least_deep_is_kept(catalog):
     # a cucumber against the -y wall: turned at most 10 degrees, the thumb or the fingers
-    # always land in a wall
-    p = place(catalog, [("l", "cucumber", 0.0, -0.1725, 0.0)])
-    assert not p.feasible
+    # always land in a wall (the hand about the object's centre: no shift searched)
+    p = place(catalog, [("l", "cucumber", 0.0, -0.1725, 0.0)], shift=False)
+    assert not p.feasible and p.centre == (0.0, -0.1725)
     assert p.wall_clearance < 0.0
     assert abs(p.rotation) == pytest.approx(math.radians(10))  # the largest turn lifts the thumb most
     lowest = p.tips[:, 1].min() - R
@@ -83,7 +83,7 @@ def test_a_fingertip_nearer_a_wall_than_the_margin_turns_the_hand_for_clearance(
 def test_a_table_above_the_objects_support_is_a_hard_limit_a_low_one_is_not(catalog):
     objs = [("l", "cucumber", 0.0, -0.05, 0.0)]
     tall = {"id": "table", "kind": "table", "pose": {"x": 0.0, "y": -0.14, "yaw": 0.0}, "size": [0.3, 0.1, 0.1], "edges": []}
-    p = place(catalog, objs, constraints=[tall])
+    p = place(catalog, objs, constraints=[tall], shift=False)
     # the thumb lands on the table (its edge at y = -0.09) whatever the turn
     assert not p.feasible and p.wall_clearance < -0.02
     low = dict(tall, size=[0.3, 0.1, 0.003])

@@ -53,10 +53,19 @@ def test_a_fingertip_over_a_book_held_by_a_wall_is_infeasible_at_every_turn(cata
 
 
 def test_the_same_book_away_from_the_wall_is_a_contact_to_pierce(catalog):
-    # 3 cm off the wall the book can give way: the placement stays feasible, the overlap a cost
-    _, p = _place(catalog, _cucumber_beside_book(0.03, book_y=0.2 - BOOK_HALF_WIDTH - 0.03, cucumber_y=-0.03))
+    # 6 cm off the wall the book can give way by more than the fingertip reaches into
+    # it: the placement stays feasible, the overlap a cost
+    _, p = _place(catalog, _cucumber_beside_book(0.06, book_y=0.2 - BOOK_HALF_WIDTH - 0.06, cucumber_y=-0.06))
     assert p.feasible and "b" in p.contacts and p.wall_bound == ()
-    assert p.overlap > R
+    assert R < p.overlap < 0.06
+
+
+def test_a_book_with_less_room_to_the_wall_than_the_fingertip_reaches_into_it_is_held(catalog):
+    # 3 cm off the wall, but the thumb reaches 4.5 cm into the book: pushed aside, the
+    # book meets the wall before the finger is past it
+    _, p = _place(catalog, _cucumber_beside_book(0.03, book_y=0.2 - BOOK_HALF_WIDTH - 0.03, cucumber_y=-0.03))
+    assert not p.feasible and "b" in p.contacts and p.wall_bound == ("b",)
+    assert p.overlap > 0.03 and p.wall_clearance > 0.0  # the book decides, not a wall
 
 
 def test_a_fingertip_clipping_the_edge_of_a_held_book_stays_feasible(catalog):

@@ -219,7 +219,7 @@ def test_an_orange_in_a_corner_is_pushed_diagonally_just_far_enough(catalog):
     assert a.distance == pytest.approx(max(lack + PushLimits().clearance for lack in lacks) / math.sqrt(0.5))
     o = scene.object("o")
     assert a.pick_pose.z == pytest.approx(o.z + 0.5 * o.entry.height - PushLimits().press_depth)
-    assert (a.pick_pose.x, a.pick_pose.y) == (g.grasp_pose.x, g.grasp_pose.y)
+    assert (a.pick_pose.x, a.pick_pose.y) == (o.x, o.y)  # the hand presses on the object's centre
     assert a.pick_pregrasp.z == pytest.approx(a.pick_pose.z + 0.08)
     assert (a.place_pose.x - a.pick_pose.x, a.place_pose.y - a.pick_pose.y) == pytest.approx(
         (a.distance * a.direction[0], a.distance * a.direction[1]))
@@ -249,13 +249,13 @@ def test_no_push_beyond_the_longest_or_without_a_rebuild(catalog):
     scene = _corner(catalog)
     (g,) = _wm(scene).grasps
     args = (scene, g, UniformMap(), DEFAULT_HAND, DEFAULT_CONFIG, "wm")
-    assert push_off_wall(*args, PushLimits(max_distance=0.02)) is None
+    diagonal, _ = push_off_wall(*args)
+    assert push_off_wall(*args, PushLimits(max_distance=diagonal.distance - 0.001)) is None
     assert push_off_wall(*args, max_rebuilds=0) is None
     assert push_off_wall(*args, fan_deg=()) is None
     # turned 20 degrees off the diagonal, a push must go further to leave both walls
     a, _ = push_off_wall(*args, fan_deg=(20.0,))
     assert math.atan2(a.direction[1], a.direction[0]) == pytest.approx(math.radians(65))
-    diagonal, _ = push_off_wall(*args)
     assert a.distance == pytest.approx(diagonal.distance * math.cos(math.radians(45)) / math.cos(math.radians(65)))
     # 40 degrees off, it runs almost along the -x wall (cosine under 0.2): not tried
     assert push_off_wall(*args, fan_deg=(40.0,)) is None

@@ -92,11 +92,22 @@ def _walled_in(entry: dict) -> bool:
     return entry.get("grasp_type") == "top" and fp.get("source") == "placement" and fp.get("feasible") is False
 
 
+def _all_held(entry: dict) -> bool:
+    """Whether every neighbour the fingertip placement of a top grasp puts a fingertip
+    on is held by a wall (``finger_plan.contacts`` all in ``bound``, at least one): no
+    stiffer finger pushes such a neighbour aside."""
+    fp = entry.get("finger_plan") or {}
+    contacts = fp.get("contacts") or []
+    return fp.get("source") == "placement" and bool(contacts) and set(contacts) <= set(fp.get("bound") or [])
+
+
 def retry_variants(entry: dict, outcome: str | None, *, stiffness_fixed: bool = False) -> list[dict]:
     """Other ways to try a plan entry that failed at its place, best first.
 
     After ``finger_blocked`` a stiffer hand (one level up; high only for an object of
-    low fragility, as in the stiffness tree) pierces what the finger met; for a top grasp, the mirrored hand
+    low fragility, as in the stiffness tree) pierces what the finger met, unless every
+    neighbour the placement puts a fingertip on is held by a wall (:func:`_all_held`:
+    a stiffer finger would press it against the wall); for a top grasp, the mirrored hand
     (thumb and fingers swap sides) and a metacarpal opening 4 degrees wider land the
     fingertips elsewhere. Each variant carries ``retry`` naming what changed.
 
@@ -110,7 +121,7 @@ def retry_variants(entry: dict, outcome: str | None, *, stiffness_fixed: bool = 
         return out
     st = entry.get("stiffness") or {}
     level = st.get("level")
-    if outcome == "finger_blocked" and not stiffness_fixed and level in ("low", "medium"):
+    if outcome == "finger_blocked" and not stiffness_fixed and level in ("low", "medium") and not _all_held(entry):
         up = "medium" if level == "low" else "high"
         if not (up == "high" and (st.get("factors") or {}).get("fragility") != "low"):
             out.append({**entry, "stiffness": {**st, "level": up, "raised_from": level}, "retry": "stiffer"})

@@ -60,9 +60,12 @@ class Obstacles:
             self._radii = np.sqrt(np.maximum.reduceat((offsets * offsets).sum(axis=1), starts))
             # each object's clearance to the nearest bin wall (m)
             gaps = [np.minimum.reduceat((points - w.point) @ w.inward, starts) for w in scene.walls]
+            #: (N, W) each object's clearance to each bin wall (m)
+            self.wall_gaps_each = np.stack(gaps, axis=1) if gaps else np.zeros((len(objs), 0))
             self.wall_gaps = np.min(gaps, axis=0) if gaps else np.full(len(objs), np.inf)
         else:
             self._centres, self._radii, self.wall_gaps = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+            self.wall_gaps_each = np.zeros((0, len(walls)))
 
     @property
     def centres(self) -> np.ndarray:

@@ -269,7 +269,7 @@ class _Pass:
         )[0]
         ids: list[str] = []
         depths: list[np.ndarray] = []
-        gaps: list[float] = []
+        rows: list[int] = []
         flat: list[bool] = []
         for i in near:
             body = scene.objects[int(i)]
@@ -277,14 +277,30 @@ class _Pass:
                 continue
             ids.append(body.id)
             depths.append(_depth_in_box(tx, ty, body.footprint, r, obstacles.normals[int(i)], obstacles.mitred_box(int(i), r)))
-            gaps.append(float(obstacles.wall_gaps[int(i)]))
+            rows.append(int(i))
             flat.append(body.entry.shape == "box")
         if depths:
             d = np.stack(depths)  # (N, M, 3)
-            # a neighbour is held by a wall where it has less room to the wall than a
-            # finger width, or than the fingertip would have to push it aside
-            room = np.array(gaps)[:, None, None]
-            bound_tip = room < np.maximum(hand.finger_width, d) + CONTACT_TOLERANCE
+            # a neighbour is held by a wall where it lies within a finger width of one, or
+            # where a fingertip would push it (away from the tip's centre) farther than it
+            # can go before it meets a wall
+            bound_tip = (obstacles.wall_gaps[rows] < hand.finger_width + CONTACT_TOLERANCE)[:, None, None] & (d > 0.0)
+            n_i, m_i, t_i = np.nonzero(d > CONTACT_TOLERANCE)
+            if len(n_i) and len(wi):
+                # the fingertip pushes the neighbour out through the edge nearest its centre
+                # (the minimum push vector): along minus that edge's outward normal
+                out = np.empty((len(n_i), 2))
+                for j in np.unique(n_i):
+                    sel = n_i == j
+                    poly, nrm = scene.objects[rows[j]].footprint, obstacles.normals[rows[j]]
+                    px, py = tx[m_i[sel], t_i[sel]], ty[m_i[sel], t_i[sel]]
+                    edge = (np.outer(px, nrm[:, 0]) + np.outer(py, nrm[:, 1]) - (poly * nrm).sum(axis=1)).argmax(axis=1)
+                    out[sel] = nrm[edge]
+                toward = out @ wi.T  # (C, W): how directly the pushed neighbour moves at each wall
+                with np.errstate(divide="ignore"):
+                    travel = np.where(toward > 0.05, obstacles.wall_gaps_each[np.asarray(rows)[n_i]] / toward, np.inf)
+                short = travel.min(axis=1) < d[n_i, m_i, t_i] + CONTACT_TOLERANCE
+                bound_tip[n_i[short], m_i[short], t_i[short]] = True
             tip_cost = np.where(bound_tip, bound_weight * d, d).max(axis=0)  # (M, 3)
             tip_overlap = d.max(axis=0)
             held = bound_tip & np.array(flat)[:, None, None]

@@ -145,6 +145,19 @@ def test_no_stiffer_variant(level, fragility, outcome, fixed):
     assert [v["retry"] for v in variants] == ["mirrored", "opened"]
 
 
+def test_no_stiffer_retry_when_every_neighbour_under_a_fingertip_is_held_by_a_wall():
+    held = {"source": "placement", "feasible": True, "contacts": ["a", "b"], "bound": ["a", "b"]}
+    assert [v["retry"] for v in retry_variants(entry(level="low", finger_plan=held), "finger_blocked")] == [
+        "mirrored", "opened"]
+    # one neighbour that can give way: a stiffer finger may push it aside
+    some = {**held, "bound": ["a"]}
+    assert [v["retry"] for v in retry_variants(entry(level="low", finger_plan=some), "finger_blocked")] == [
+        "stiffer", "mirrored", "opened"]
+    # no neighbour foreseen under a fingertip: what stopped the finger is unknown, so stiffer
+    free = {**held, "contacts": [], "bound": []}
+    assert retry_variants(entry(level="low", finger_plan=free), "finger_blocked")[0]["retry"] == "stiffer"
+
+
 def test_a_raised_medium_level_needs_no_fragility_factor():
     st = {"level": "low"}  # no factors recorded
     e = {**entry(), "stiffness": st}

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from service.domain.hand import DEFAULT_HAND
 from service.domain.scene import load_scene
 from service.planning.config import DEFAULT_CONFIG
@@ -85,3 +87,19 @@ def test_a_round_neighbour_held_by_a_wall_under_a_fingertip_stays_a_cost(catalog
     _, p = _place(catalog, [("c", "cucumber", 0.0, orange_y - 0.039 - 0.03, 0.0), ("o", "orange", 0.0, orange_y, 0.0)])
     assert p.feasible
     assert p.wall_bound == ("o",)
+
+
+def test_a_neighbour_a_fingertip_would_push_into_a_wall_is_held_beyond_a_finger_width_of_it(catalog):
+    # a banana along x, 2.5 cm from the -y wall (more than a finger width), the cucumber's
+    # thumb on its +y side: the thumb pushes it across its width toward the wall, so it is
+    # held where the thumb reaches farther into it than its 2.5 cm of room
+    banana_r, room = 0.019, 0.025
+    by = -0.2 + banana_r + room
+    for overlap, held in ((0.015, False), (0.028, True)):
+        cy = by + banana_r - overlap + 0.5 * DEFAULT_HAND.finger_width + 0.5 * DEFAULT_HAND.thumb_to_fingers
+        scene = load_scene(scene_doc([("c", "cucumber", 0.0, cy, 0.0), ("n", "banana", 0.0, by, 0.0)]), catalog)
+        o = scene.object("c")
+        p = search_placement(o, Obstacles(scene), DEFAULT_HAND, base_yaw=o.yaw + 0.5 * math.pi, centre=(o.x, o.y),
+                             limit_deg=0, openings_deg=(0.0,), shift=False)
+        assert p.rotation == 0.0 and p.contacts == ("n",) and p.overlap == pytest.approx(overlap)
+        assert (p.wall_bound == ("n",)) is held

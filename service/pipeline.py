@@ -165,7 +165,7 @@ class Planner:
         ``position_sigma`` maps object ids to perception's position sigma (m); a grasp
         that one of ``actions`` (:class:`~service.domain.world.PreGraspAction`) enables
         carries it as ``pregrasp_action``. The finger-aware rankings leave out the top
-        grasps whose every fingertip placement puts a fingertip's centre over a wall
+        grasps whose every fingertip placement puts a whole fingertip over a wall
         (:func:`on_a_wall`)."""
         sigmas = position_sigma or {}
         by_id = {g.id: g for g in grasps}
@@ -254,12 +254,12 @@ class Planner:
 
 
 def on_a_wall(g: GraspRecord, hand: HandModel) -> bool:
-    """Whether a top grasp's best fingertip placement puts a fingertip's centre over a
-    bin wall or a table (``finger_clearance`` below minus a finger radius): the finger
-    lands on its top, where no stiffness pierces and a compliant finger cannot slide
-    down the inner face (it does only when it clips the rim by less than its radius)."""
+    """Whether a top grasp's best fingertip placement puts a whole fingertip over a bin
+    wall or a table (``finger_clearance`` below minus a finger width): the finger lands
+    on its top, where no stiffness pierces and no compliance slides it down the inner
+    face (a finger that reaches less far in may be deflected down it)."""
     return (g.grasp_type == "top" and g.finger_feasible is False and not g.requires_action
-            and g.finger_clearance < -0.5 * hand.finger_width)
+            and g.finger_clearance < -hand.finger_width)
 
 
 def with_pregrasp_actions(scene: ResolvedScene, wm: WorldModel, capability, hand: HandModel, config: PlannerConfig,
@@ -327,7 +327,7 @@ def walled_record(g: GraspRecord, hand: HandModel) -> dict:
     a fingertip's centre lands over a wall (:func:`on_a_wall`)."""
     return {"object_id": g.object_id, "grasp_type": "top", "reason": "fingertip_on_wall", "blocking": [],
             "detail": f"every fingertip placement reaches {-g.finger_clearance * 1000:.0f} mm into a wall or a table"
-                      f" (more than a finger radius, {500 * hand.finger_width:.0f} mm)"}
+                      f" (more than a finger width, {1000 * hand.finger_width:.0f} mm)"}
 
 
 def rejection_record(r: RejectedCandidate) -> dict:

@@ -190,7 +190,7 @@ def test_a_mango_pinned_against_a_wall_by_its_neighbours_is_pushed_free_and_deli
     scene = load_scene(doc, catalog)
     plan = planner.plan(scene, order=["mango"])
     direct = [e for e in plan["ranked"] if not e.get("pregrasp_action")]
-    assert not direct  # every top grasp puts the thumb's centre over the wall: left out of the ranking
+    assert not direct  # every top grasp puts the whole thumb over the wall: left out of the ranking
     (walled,) = [r for r in plan["rejected"] if r["object_id"] == "mango-1" and r["grasp_type"] == "top"]
     assert walled["reason"] == "fingertip_on_wall"
     pushes = [e for e in plan["ranked"] if (e.get("pregrasp_action") or {}).get("kind") == "push"]

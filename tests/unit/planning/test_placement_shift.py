@@ -1,6 +1,6 @@
 """A top grasp's hand shifted off the object's centre, away from a wall
 (service.planning.placement: the second pass of search_placement, wall_shifts), and
-top grasps whose every placement puts a fingertip's centre over a wall, which the
+top grasps whose every placement puts a whole fingertip over a wall, which the
 finger-aware ranking leaves out (service.pipeline.on_a_wall).
 
 Bin of scene_doc: 0.6 x 0.4 m, walls at x = +-0.3 m and y = +-0.2 m (bin frame).
@@ -111,7 +111,7 @@ def test_the_world_models_top_grasp_stands_at_the_shifted_centre(catalog):
     assert tips[:, 1].min() - R >= -0.2
 
 
-# ------------------------------------------------------------------ a fingertip's centre over a wall
+# ------------------------------------------------------------------ a whole fingertip over a wall
 
 
 def _no_actions_planner():
@@ -119,8 +119,9 @@ def _no_actions_planner():
     return Planner(capability_for=CapabilityResolver(CapabilityMaps(None, progress=False)), store=None, config=config)
 
 
-def test_a_top_grasp_with_a_fingertip_centre_over_the_wall_is_left_out_of_the_finger_aware_ranking(catalog):
-    scene, _ = _banana(catalog, 0.0)
+def test_a_top_grasp_with_a_whole_fingertip_over_the_wall_is_left_out_of_the_finger_aware_ranking(catalog):
+    scene, o = _banana(catalog, 0.0)
+    assert _place(scene, o).wall_clearance < -DEFAULT_HAND.finger_width
     planner = _no_actions_planner()
     plan = planner.plan(scene, order=["banana"])
     assert not [e for e in plan["ranked"] if e["grasp_type"] == "top"]
@@ -134,16 +135,16 @@ def test_a_top_grasp_with_a_fingertip_centre_over_the_wall_is_left_out_of_the_fi
 
 def test_a_top_grasp_whose_fingertip_only_clips_the_wall_stays_ranked(catalog):
     # 1.8 cm from the wall: shifted as far as it may, the thumb still reaches about
-    # 9 mm into the wall, less than a finger radius
+    # 9 mm into the wall, less than a finger width
     scene, o = _banana(catalog, 0.018)
     p = _place(scene, o)
-    assert -R < p.wall_clearance < 0.0
+    assert -DEFAULT_HAND.finger_width < p.wall_clearance < 0.0
     plan = _no_actions_planner().plan(scene, order=["banana"])
     (e,) = [e for e in plan["ranked"] if e["grasp_type"] == "top"]
     assert e["finger_plan"]["feasible"] is False and e["stiffness"]["level"] == "low"
 
 
-def test_no_attempt_is_spent_on_a_grasp_whose_thumb_lands_on_the_wall(catalog):
+def test_no_attempt_is_spent_on_a_grasp_whose_thumb_lands_on_the_walls_top(catalog):
     # before, the grasp was tried once at low stiffness and the thumb stopped on the wall
     scene, _ = _banana(catalog, 0.0)
     cell = build_sim_cell(scene, seed=0, camera_model="ideal")

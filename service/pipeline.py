@@ -172,10 +172,10 @@ class Planner:
         actions = {a.id: a for a in actions}
         entries = []
         placed = ranking in FINGER_AWARE_RANKINGS
-        for r in rank_grasps(grasps, ranking, epsilon=self.config.mpv_epsilon, finger_width=self.hand.finger_width):
+        # left out before ranking (kept in the world model, where a push off the wall is planned for them)
+        ranked = [g for g in grasps if not (placed and on_a_wall(g, self.hand))]
+        for r in rank_grasps(ranked, ranking, epsilon=self.config.mpv_epsilon, finger_width=self.hand.finger_width):
             g = by_id[r.grasp_id]
-            if placed and on_a_wall(g, self.hand):
-                continue  # kept in the world model, where a push off the wall is planned for it
             s = decide_stiffness(
                 g.vision_score, g.fragility, g.clutter_mpv, self.hand, self.config.stiffness, pinned=g.pinned,
                 position_sigma=sigmas.get(g.object_id),

@@ -11,8 +11,6 @@ enters the wall, pointing out of the bin.
 
 from __future__ import annotations
 
-import math
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,26 +91,6 @@ class Obstacles:
         if key not in self._mitred:
             self._mitred[key] = mitred_box(self._polys[i], r, self._normals[i])
         return self._mitred[key]
-
-    def highest_under(
-        self,
-        regions: list[np.ndarray],
-        *,
-        support_height: float = 0.0,
-        exclude: frozenset[str] | set[str] = frozenset(),
-        at_most: float = math.inf,
-    ) -> float | None:
-        """Highest top (m, bin frame), not above ``at_most``, of the objects that
-        overlap any of ``regions`` (convex polygons (N, 2), bin frame) and stand
-        ``margin`` above ``support_height``; None when no object does."""
-        index = {oid: i for i, oid in enumerate(self._ids)}
-        tops = [
-            t
-            for region in regions
-            for h in self.hits(region, support_height=support_height, exclude=exclude, walls=False, tables=False)
-            if (t := float(self._tops[index[h.id]])) <= at_most
-        ]
-        return max(tops) if tops else None
 
     def hits(
         self,

@@ -35,7 +35,8 @@ from hardware_adapters.sim.render import (
 )
 from hardware_adapters.sim.world import SimWorld
 
-_GROUPS = np.array([1, 1, 1, 0, 0, 0], np.uint8)
+#: Geom groups the camera sees: the objects (0) and the bin and tables (1), not the hand (3).
+WITHOUT_HAND = np.array([1, 1, 1, 0, 0, 0], np.uint8)
 #: Geom groups with the hand (group 3) too.
 WITH_HAND = np.array([1, 1, 1, 1, 0, 0], np.uint8)
 
@@ -54,7 +55,7 @@ def cast(
     physics: MujocoPhysics,
     T_bin_camera: np.ndarray,
     rays: np.ndarray,
-    groups: np.ndarray = _GROUPS,
+    groups: np.ndarray = WITHOUT_HAND,
     data: mujoco.MjData | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One ray per pixel from the camera at ``T_bin_camera`` (4, 4) into the physics state

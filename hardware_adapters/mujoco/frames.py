@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from hardware_adapters.camera import Intrinsics
-from hardware_adapters.mujoco.camera import WITH_HAND, cast, unit_rays
+from hardware_adapters.mujoco.camera import WITH_HAND, WITHOUT_HAND, cast, unit_rays
 from hardware_adapters.mujoco.hand_model import FINGERS
 from hardware_adapters.mujoco.physics import MujocoPhysics
 from hardware_adapters.sim.camera import default_T_bin_camera, default_intrinsics
@@ -66,7 +66,10 @@ class FrameRecorder:
     intrinsics: Intrinsics = field(default_factory=lambda: default_intrinsics(160, 120))
     T_top: np.ndarray = field(default_factory=lambda: default_T_bin_camera(0.9))
     T_side: np.ndarray = field(default_factory=lambda: look_at((0.0, -1.1, 0.6), (0.0, 0.0, 0.08)))
-    attempts: list[list[tuple[str, np.ndarray, np.ndarray]]] = field(default_factory=list)
+    #: per attempt, per command: (label, top depth, side depth, close-up depth, close-up
+    #: fingertip pixels (3, 2), fingertips touching (3,))
+    attempts: list[list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = field(
+        default_factory=list)
     keep: int | None = None
     closeup_width: float = 0.24
     closeup_px: tuple[int, int] = (96, 72)
@@ -80,14 +83,21 @@ class FrameRecorder:
         self._near_rays, self._near_z = unit_rays(self._near)
         self._centre = np.zeros(2)
         m = self.physics.model
-        self._tips = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{f}:dist") for f in FINGERS]
+        self._tips = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{f}:dist") for f in FINGERS])
         self.physics.observers.append(self.notify)
 
     def depth(self, T_bin_camera: np.ndarray) -> np.ndarray:
         """(H, W) float32 depth along the optical axis, m, NaN where nothing is hit."""
-        geomid, dist, _, _ = cast(self.physics, T_bin_camera, self._rays, WITH_HAND)
-        k = self.intrinsics
-        return np.where(geomid >= 0, dist * self._z, np.nan).astype(np.float32).reshape(k.height, k.width)
+        return self._depth(T_bin_camera, self.intrinsics, self._rays, self._z, WITH_HAND)
+
+    def _depth(self, T_bin_camera: np.ndarray, k: Intrinsics, rays: np.ndarray, z: np.ndarray,
+               groups: np.ndarray = WITHOUT_HAND) -> np.ndarray:
+        """(H, W) float32 depth of the view ``k`` (its unit ``rays`` and their optical-axis
+        components ``z``, :func:`~hardware_adapters.mujoco.camera.unit_rays`) from
+        ``T_bin_camera``, m, NaN where nothing is hit; ``groups``: the geom groups the
+        rays see."""
+        geomid, dist, _, _ = cast(self.physics, T_bin_camera, rays, groups)
+        return np.where(geomid >= 0, dist * z, np.nan).astype(np.float32).reshape(k.height, k.width)
 
     def closeup(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(depth, tips, touching)``: the close-up top view (H, W) of the objects
@@ -100,17 +110,12 @@ class FrameRecorder:
             self._centre = T[:2, 3].copy()
         cam = default_T_bin_camera(CLOSEUP_HEIGHT)
         cam[:2, 3] = self._centre
-        geomid, dist, _, _ = cast(self.physics, cam, self._near_rays)
         k = self._near
-        depth = np.where(geomid >= 0, dist * self._near_z, np.nan).astype(np.float32).reshape(k.height, k.width)
+        depth = self._depth(cam, k, self._near_rays, self._near_z)
         d = self.physics.data
-        p = (np.asarray([d.geom_xpos[g] for g in self._tips]) - cam[:3, 3]) @ cam[:3, :3]  # camera frame
+        p = (d.geom_xpos[self._tips] - cam[:3, 3]) @ cam[:3, :3]  # camera frame
         uv = np.c_[k.fx * p[:, 0] / p[:, 2] + k.cx, k.fy * p[:, 1] / p[:, 2] + k.cy]
-        touching = np.zeros(3, bool)
-        for c in range(d.ncon):
-            for g in (d.contact.geom1[c], d.contact.geom2[c]):
-                if g in self._tips:
-                    touching[self._tips.index(g)] = True
+        touching = np.isin(self._tips, np.r_[d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
         return depth, uv, touching
 
     def notify(self, label: str) -> None:

@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     x.add_argument("--suite", choices=SUITES, default="exp3", help="scene suite (exp3: Experiment III's bin generator)")
     x.add_argument("--scenes", type=int, default=10)
     x.add_argument("--seed", type=int, default=0, help="first scene seed")
-    x.add_argument("--frames", metavar="DIR", help="write the MuJoCo strip (top and side views, before to after) "
+    x.add_argument("--frames", metavar="DIR", help="write the MuJoCo strip (top, side and close-up views, before to after) "
                    "of the first disagreements into DIR; the timings of such a run include the drawing")
     x.add_argument("--max-frames", type=int, default=8, help="how many strips --frames writes (default 8)")
     x.add_argument("--json", action="store_true")

@@ -81,11 +81,12 @@ def crosscheck(
     ``seeds`` in the rule-based cell, replaying each attempt in MuJoCo.
 
     ``frames``: a folder that receives, for the first ``max_frames`` attempts the two
-    judges disagree on, the MuJoCo cell's strip of the attempt (top and side depth
-    frames after every command: the first is the bin before the attempt, the last
-    after it), named by seed, attempt, object and both verdicts; the pair records the
-    file's name. Recording the strips ray-casts two views per command, so the timings
-    of a run with ``frames`` are not those of the cell.
+    judges disagree on, the MuJoCo cell's strip of the attempt (top, side and close-up
+    depth frames after every command, :mod:`~hardware_adapters.mujoco.frames`: the
+    first column is the bin before the attempt, the last after it), named by seed,
+    attempt, object and both verdicts; the pair records the file's name. Recording the
+    strips ray-casts three views per command, so the timings of a run with ``frames``
+    are not those of the cell.
 
     Raises:
         ValidationError: an unknown suite name.

@@ -58,11 +58,11 @@ class Obstacles:
             self._centres = np.add.reduceat(points, starts, axis=0) / counts[:, None]  # vertex means
             offsets = points - np.repeat(self._centres, counts, axis=0)
             self._radii = np.sqrt(np.maximum.reduceat((offsets * offsets).sum(axis=1), starts))
-            # each object's clearance to the nearest bin wall (m)
-            gaps = [np.minimum.reduceat((points - w.point) @ w.inward, starts) for w in scene.walls]
             #: (N, W) each object's clearance to each bin wall (m)
-            self.wall_gaps_each = np.stack(gaps, axis=1) if gaps else np.zeros((len(objs), 0))
-            self.wall_gaps = np.min(gaps, axis=0) if gaps else np.full(len(objs), np.inf)
+            per_point = ((points[:, None, :] - self.wall_points[None]) * self.wall_inward[None]).sum(axis=2)
+            self.wall_gaps_each = np.minimum.reduceat(per_point, starts, axis=0)
+            # each object's clearance to the nearest bin wall (m)
+            self.wall_gaps = self.wall_gaps_each.min(axis=1) if len(walls) else np.full(len(objs), np.inf)
         else:
             self._centres, self._radii, self.wall_gaps = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
             self.wall_gaps_each = np.zeros((0, len(walls)))
